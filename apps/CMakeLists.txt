@@ -1,0 +1,1 @@
+# Onboard programs: slant-replay, slantd, slant-scan.

@@ -1,0 +1,1 @@
+# slant::hokuyo — SCIP 2.0 codec and driver.

@@ -1,0 +1,19 @@
+# slant::core — the perception method, free of I/O (Eigen only).
+add_library(slant_core
+  geometry.cpp
+  mount.cpp
+  height.cpp
+  ground.cpp
+  boxes.cpp
+  gate.cpp
+  nav_buffer.cpp
+  pipeline.cpp)
+add_library(slant::core ALIAS slant_core)
+target_include_directories(slant_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(slant_core PUBLIC Eigen3::Eigen)
+slant_warnings(slant_core)
+
+add_subdirectory(slog)
+add_subdirectory(mavlink)

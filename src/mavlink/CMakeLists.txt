@@ -1,0 +1,1 @@
+# slant::mavlink — generated MAVLink headers + navigation link codec.

@@ -1,0 +1,1 @@
+# slant::slog — recording format (slog.md). Owned by the slog work.

@@ -1,0 +1,24 @@
+# Each tests/test_<area>.cpp is one binary; every Catch2 test case is its own ctest entry.
+add_library(slant_test_main OBJECT test_main.cpp)
+target_link_libraries(slant_test_main PUBLIC Catch2::Catch2)
+
+# slant_test(<name> LIBS <libs...>) builds tests/<name>.cpp
+function(slant_test name)
+  cmake_parse_arguments(T "" "" "LIBS" ${ARGN})
+  add_executable(${name} ${name}.cpp $<TARGET_OBJECTS:slant_test_main>)
+  target_link_libraries(${name} PRIVATE Catch2::Catch2 ${T_LIBS})
+  target_compile_definitions(${name} PRIVATE
+    SLANT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SLANT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  slant_warnings(${name})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+  catch_discover_tests(${name} TEST_PREFIX "${name}:")
+endfunction()
+
+# --- core
+slant_test(test_geometry LIBS slant::core)
+slant_test(test_height LIBS slant::core)
+slant_test(test_ground LIBS slant::core)
+slant_test(test_boxes LIBS slant::core)
+slant_test(test_gate LIBS slant::core)
+slant_test(test_pipeline LIBS slant::core)
+# --- end core

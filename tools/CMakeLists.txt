@@ -1,0 +1,1 @@
+# Tools: slant-mount, slant-sim, slant-emulator, slant-calibrate.
