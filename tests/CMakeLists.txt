@@ -14,11 +14,14 @@ function(slant_test name)
   catch_discover_tests(${name} TEST_PREFIX "${name}:")
 endfunction()
 
-# --- core
-slant_test(test_geometry LIBS slant::core)
-slant_test(test_height LIBS slant::core)
-slant_test(test_ground LIBS slant::core)
-slant_test(test_boxes LIBS slant::core)
-slant_test(test_gate LIBS slant::core)
-slant_test(test_pipeline LIBS slant::core)
+# --- core (tests added as they are written)
 # --- end core
+
+# --- scip (drivers/hokuyo)
+# --- end scip
+
+# --- slog + mavlink
+# --- end slog + mavlink
+
+# --- sim
+# --- end sim
