@@ -1,1 +1,287 @@
-// placeholder: being written
+#include "slant/boxes.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace slant {
+
+namespace {
+constexpr std::int64_t kMaxCellsPerBox = 64;  // bigger shells go to the short "large" list
+constexpr std::size_t kMaxLarge = 256;
+
+std::size_t next_pow2(std::size_t v) {
+  std::size_t p = 1;
+  while (p < v) p <<= 1;
+  return p;
+}
+
+std::int64_t cell_key(std::int32_t x, std::int32_t y) {
+  return static_cast<std::int64_t>((static_cast<std::uint64_t>(static_cast<std::uint32_t>(x)) << 32) |
+                                   static_cast<std::uint32_t>(y));
+}
+
+double horizontal_distance(const Box& b, const Eigen::Vector3d& p) {
+  const double dn = std::max({b.min_ned.x() - p.x(), 0.0, p.x() - b.max_ned.x()});
+  const double de = std::max({b.min_ned.y() - p.y(), 0.0, p.y() - b.max_ned.y()});
+  return std::hypot(dn, de);
+}
+}  // namespace
+
+double box_gap(const Box& a, const Box& b) {
+  double gap = 0.0;
+  for (int k = 0; k < 3; ++k) {
+    gap = std::max({gap, a.min_ned[k] - b.max_ned[k], b.min_ned[k] - a.max_ned[k]});
+  }
+  return gap;
+}
+
+BoxMerger::BoxMerger(const BoxConfig& config) : config_(config) {
+  const auto cap = static_cast<std::size_t>(std::max(config_.capacity, 1));
+  pool_.resize(cap);
+  registered_.resize(cap);
+  alive_.reserve(cap);
+  alive_pos_.assign(cap, -1);
+  free_.reserve(cap);
+  for (std::size_t i = cap; i-- > 0;) free_.push_back(static_cast<std::int32_t>(i));
+  touched_.reserve(cap);
+  large_.reserve(kMaxLarge);
+  cells_.resize(next_pow2(cap * 8));
+  entries_.resize(cap * 32);
+}
+
+bool BoxMerger::in_shell(const Box& b, const Eigen::Vector3d& p, double margin) const {
+  return (p.array() >= b.min_ned.array() - margin).all() &&
+         (p.array() <= b.max_ned.array() + margin).all();
+}
+
+BoxMerger::CellRange BoxMerger::shell_cells(const Box& b, double margin) const {
+  const double inv = 1.0 / config_.cell_m;
+  CellRange r;
+  r.x0 = static_cast<std::int32_t>(std::floor((b.min_ned.x() - margin) * inv));
+  r.x1 = static_cast<std::int32_t>(std::floor((b.max_ned.x() + margin) * inv));
+  r.y0 = static_cast<std::int32_t>(std::floor((b.min_ned.y() - margin) * inv));
+  r.y1 = static_cast<std::int32_t>(std::floor((b.max_ned.y() + margin) * inv));
+  return r;
+}
+
+BoxMerger::Cell* BoxMerger::find_cell(std::int32_t x, std::int32_t y, bool create) {
+  const std::int64_t key = cell_key(x, y);
+  const std::size_t mask = cells_.size() - 1;
+  std::size_t i = static_cast<std::size_t>(static_cast<std::uint64_t>(key) * 0x9E3779B97F4A7C15ull >> 17) & mask;
+  for (std::size_t probe = 0; probe < cells_.size(); ++probe, i = (i + 1) & mask) {
+    Cell& c = cells_[i];
+    if (c.stamp != generation_) {
+      if (!create) return nullptr;
+      if (cells_used_ + 1 > cells_.size() * 3 / 4) return nullptr;  // keep probes short
+      c.key = key;
+      c.stamp = generation_;
+      c.head = -1;
+      ++cells_used_;
+      return &c;
+    }
+    if (c.key == key) return &c;
+  }
+  return nullptr;
+}
+
+void BoxMerger::register_box(int slot) {
+  const auto s = static_cast<std::size_t>(slot);
+  const double margin = std::max(config_.growing_m, config_.combining_m);
+  const CellRange old = registered_[s];
+  const CellRange now = shell_cells(pool_[s], margin);
+  registered_[s] = now;
+  if (now.cells() > kMaxCellsPerBox) {
+    if (old.cells() <= kMaxCellsPerBox || std::find(large_.begin(), large_.end(), slot) == large_.end()) {
+      if (large_.size() < kMaxLarge) large_.push_back(slot); else index_overflow_ = true;
+    }
+    return;
+  }
+  for (std::int32_t x = now.x0; x <= now.x1; ++x) {
+    for (std::int32_t y = now.y0; y <= now.y1; ++y) {
+      if (old.contains(x, y)) continue;
+      Cell* c = find_cell(x, y, true);
+      if (c == nullptr || entries_used_ >= entries_.size()) {
+        index_overflow_ = true;
+        return;
+      }
+      entries_[entries_used_] = Entry{slot, c->head};
+      c->head = static_cast<std::int32_t>(entries_used_++);
+    }
+  }
+}
+
+void BoxMerger::rebuild_index() {
+  if (++generation_ == 0) {  // stamps wrapped: clear them once
+    for (Cell& c : cells_) c.stamp = 0;
+    generation_ = 1;
+  }
+  cells_used_ = 0;
+  entries_used_ = 0;
+  large_.clear();
+  index_overflow_ = false;
+  for (std::int32_t slot : alive_) {
+    registered_[static_cast<std::size_t>(slot)] = CellRange{};
+    register_box(slot);
+  }
+}
+
+int BoxMerger::new_box(const Eigen::Vector3d& p) {
+  if (free_.empty()) {
+    // Pool full: retire the box farthest from the newest point.
+    int worst = -1;
+    double worst_d = -1.0;
+    for (std::int32_t slot : alive_) {
+      const double d = horizontal_distance(pool_[static_cast<std::size_t>(slot)], p);
+      if (d > worst_d) { worst_d = d; worst = slot; }
+    }
+    free_box(worst);
+    ++retired_;
+  }
+  const std::int32_t slot = free_.back();
+  free_.pop_back();
+  Box& b = pool_[static_cast<std::size_t>(slot)];
+  b.id = next_id_++;
+  b.min_ned = b.max_ned = b.sum_ned = p;
+  b.hits = 1;
+  b.first_scan = b.last_scan = scan_;
+  alive_pos_[static_cast<std::size_t>(slot)] = static_cast<std::int32_t>(alive_.size());
+  alive_.push_back(slot);
+  registered_[static_cast<std::size_t>(slot)] = CellRange{};
+  register_box(slot);
+  touched_.push_back(slot);
+  ++created_;
+  return slot;
+}
+
+void BoxMerger::free_box(int slot) {
+  const auto s = static_cast<std::size_t>(slot);
+  const std::int32_t pos = alive_pos_[s];
+  const std::int32_t moved = alive_.back();
+  alive_[static_cast<std::size_t>(pos)] = moved;
+  alive_pos_[static_cast<std::size_t>(moved)] = pos;
+  alive_.pop_back();
+  alive_pos_[s] = -1;
+  free_.push_back(slot);
+  if (last_slot_ == slot) last_slot_ = -1;
+}
+
+int BoxMerger::find_box(const Eigen::Vector3d& p) {
+  const double g = config_.growing_m;
+  if (last_slot_ >= 0 && in_shell(pool_[static_cast<std::size_t>(last_slot_)], p, g)) return last_slot_;
+  if (index_overflow_) {
+    for (std::int32_t slot : alive_) {
+      if (in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) return slot;
+    }
+    return -1;
+  }
+  const double inv = 1.0 / config_.cell_m;
+  const Cell* c = find_cell(static_cast<std::int32_t>(std::floor(p.x() * inv)),
+                            static_cast<std::int32_t>(std::floor(p.y() * inv)), false);
+  if (c != nullptr) {
+    for (std::int32_t e = c->head; e >= 0; e = entries_[static_cast<std::size_t>(e)].next) {
+      const std::int32_t slot = entries_[static_cast<std::size_t>(e)].slot;
+      if (alive_pos_[static_cast<std::size_t>(slot)] >= 0 && in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) {
+        return slot;
+      }
+    }
+  }
+  for (std::int32_t slot : large_) {
+    if (alive_pos_[static_cast<std::size_t>(slot)] >= 0 && in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) {
+      return slot;
+    }
+  }
+  return -1;
+}
+
+void BoxMerger::begin_scan(std::int64_t scan_index) {
+  scan_ = scan_index;
+  touched_.clear();
+  last_slot_ = -1;
+}
+
+std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p) {
+  int slot = find_box(p);
+  if (slot < 0) {
+    slot = new_box(p);
+  } else {
+    Box& b = pool_[static_cast<std::size_t>(slot)];
+    const bool grows = (p.array() < b.min_ned.array()).any() || (p.array() > b.max_ned.array()).any();
+    b.min_ned = b.min_ned.cwiseMin(p);
+    b.max_ned = b.max_ned.cwiseMax(p);
+    b.sum_ned += p;
+    ++b.hits;
+    if (b.last_scan != scan_) {
+      b.last_scan = scan_;
+      touched_.push_back(slot);
+    }
+    if (grows) register_box(slot);
+  }
+  last_slot_ = slot;
+  return pool_[static_cast<std::size_t>(slot)].id;
+}
+
+bool BoxMerger::merge_neighbours(int slot) {
+  const double m = config_.combining_m;
+  bool any = false;
+  for (bool merged = true; merged;) {  // ends: each round removes one box
+    merged = false;
+    Box& a = pool_[static_cast<std::size_t>(slot)];
+    const auto try_merge = [&](std::int32_t other) {
+      if (other == slot || alive_pos_[static_cast<std::size_t>(other)] < 0) return false;
+      Box& b = pool_[static_cast<std::size_t>(other)];
+      if (box_gap(a, b) >= m) return false;
+      a.id = std::min(a.id, b.id);
+      a.min_ned = a.min_ned.cwiseMin(b.min_ned);
+      a.max_ned = a.max_ned.cwiseMax(b.max_ned);
+      a.sum_ned += b.sum_ned;
+      a.hits += b.hits;
+      a.first_scan = std::min(a.first_scan, b.first_scan);
+      a.last_scan = std::max(a.last_scan, b.last_scan);
+      free_box(other);
+      ++merged_;
+      register_box(slot);
+      return true;
+    };
+    const CellRange r = shell_cells(a, m);
+    if (index_overflow_ || r.cells() > kMaxCellsPerBox) {
+      for (std::size_t i = 0; i < alive_.size() && !merged; ++i) merged = try_merge(alive_[i]);
+    } else {
+      for (std::int32_t x = r.x0; x <= r.x1 && !merged; ++x) {
+        for (std::int32_t y = r.y0; y <= r.y1 && !merged; ++y) {
+          const Cell* c = find_cell(x, y, false);
+          for (std::int32_t e = c ? c->head : -1; e >= 0 && !merged; e = entries_[static_cast<std::size_t>(e)].next) {
+            merged = try_merge(entries_[static_cast<std::size_t>(e)].slot);
+          }
+        }
+      }
+      for (std::size_t i = 0; i < large_.size() && !merged; ++i) merged = try_merge(large_[i]);
+    }
+    any = any || merged;
+  }
+  return any;
+}
+
+void BoxMerger::retire_far(const Eigen::Vector3d& aircraft_ned) {
+  for (std::size_t i = alive_.size(); i-- > 0;) {
+    const std::int32_t slot = alive_[i];
+    if (horizontal_distance(pool_[static_cast<std::size_t>(slot)], aircraft_ned) > config_.retire_distance_m) {
+      free_box(slot);
+      ++retired_;
+    }
+  }
+}
+
+void BoxMerger::end_scan(const Eigen::Vector3d& aircraft_ned) {
+  for (std::size_t i = 0; i < touched_.size(); ++i) {
+    const std::int32_t slot = touched_[i];
+    if (alive_pos_[static_cast<std::size_t>(slot)] >= 0) merge_neighbours(slot);
+  }
+  touched_.clear();
+  retire_far(aircraft_ned);
+  if (index_overflow_ || cells_used_ > cells_.size() / 2 || entries_used_ > entries_.size() * 3 / 4) {
+    rebuild_index();
+  }
+}
+
+}  // namespace slant

@@ -1,0 +1,107 @@
+#pragma once
+// Step 3 of the method: obstacles as growing axis-aligned boxes (local NED).
+// A point joins a box when it lies inside the box's shell (the box grown by
+// growing_m); the box then grows to contain it. Otherwise it starts a box.
+// After each scan, boxes closer than combining_m merge.
+//
+// Memory is bounded: a fixed pool of boxes, boxes far from the aircraft are
+// retired, and "which box" is answered by a 2-D grid hash over the boxes'
+// shells, so its cost does not depend on how long the flight has been.
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+namespace slant {
+
+struct BoxConfig {
+  double growing_m = 0.1;          // shell around a box that catches new points
+  double combining_m = 0.1;        // boxes closer than this merge
+  double retire_distance_m = 40.0; // boxes farther (horizontally) from the aircraft are retired
+  int capacity = 4096;             // boxes alive at once; when full, the farthest is retired
+  double cell_m = 1.0;             // grid cell of the lookup index
+};
+
+struct Box {
+  std::uint32_t id = 0;  // unique over the flight; a merge keeps the older id
+  Eigen::Vector3d min_ned = Eigen::Vector3d::Zero();
+  Eigen::Vector3d max_ned = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sum_ned = Eigen::Vector3d::Zero();  // sum of hits, for the centroid
+  int hits = 0;
+  std::int64_t first_scan = 0;
+  std::int64_t last_scan = 0;
+  Eigen::Vector3d centroid() const { return sum_ned / static_cast<double>(hits); }
+  Eigen::Vector3d size() const { return max_ned - min_ned; }
+};
+
+// Gap between two boxes: the largest per-axis separation (0 when they overlap).
+double box_gap(const Box& a, const Box& b);
+
+class BoxMerger {
+ public:
+  explicit BoxMerger(const BoxConfig& config = {});  // allocates everything, once
+
+  void begin_scan(std::int64_t scan_index);
+  // Adds an obstacle point; returns the id of the box it joined or started.
+  std::uint32_t add_point(const Eigen::Vector3d& p_ned);
+  // Merges the boxes touched this scan and retires boxes far from the aircraft.
+  void end_scan(const Eigen::Vector3d& aircraft_ned);
+
+  // Boxes alive now, in no particular order.
+  int size() const { return static_cast<int>(alive_.size()); }
+  const Box& operator[](int i) const { return pool_[static_cast<std::size_t>(alive_[static_cast<std::size_t>(i)])]; }
+
+  std::uint64_t boxes_created() const { return created_; }
+  std::uint64_t boxes_merged() const { return merged_; }
+  std::uint64_t boxes_retired() const { return retired_; }
+  const BoxConfig& config() const { return config_; }
+
+ private:
+  struct CellRange {
+    std::int32_t x0 = 0, x1 = -1, y0 = 0, y1 = -1;
+    bool contains(std::int32_t x, std::int32_t y) const { return x >= x0 && x <= x1 && y >= y0 && y <= y1; }
+    std::int64_t cells() const { return std::int64_t{x1 - x0 + 1} * (y1 - y0 + 1); }
+  };
+  struct Cell {
+    std::int64_t key = 0;
+    std::uint32_t stamp = 0;  // == generation_ when in use
+    std::int32_t head = -1;   // first entry
+  };
+  struct Entry {
+    std::int32_t slot;
+    std::int32_t next;
+  };
+
+  int new_box(const Eigen::Vector3d& p);
+  void free_box(int slot);
+  bool in_shell(const Box& b, const Eigen::Vector3d& p, double margin) const;
+  CellRange shell_cells(const Box& b, double margin) const;
+  void register_box(int slot);  // adds the cells of its shell not yet registered
+  Cell* find_cell(std::int32_t x, std::int32_t y, bool create);
+  void rebuild_index();
+  int find_box(const Eigen::Vector3d& p);
+  bool merge_neighbours(int slot);
+  void retire_far(const Eigen::Vector3d& aircraft_ned);
+
+  BoxConfig config_;
+  std::vector<Box> pool_;
+  std::vector<CellRange> registered_;  // per slot
+  std::vector<std::int32_t> alive_;     // slots in use
+  std::vector<std::int32_t> alive_pos_; // slot -> index in alive_, -1 when free
+  std::vector<std::int32_t> free_;      // free slots
+  std::vector<std::int32_t> touched_;   // slots touched this scan
+  std::vector<std::int32_t> large_;     // slots whose shell covers too many cells to index
+  std::vector<Cell> cells_;
+  std::vector<Entry> entries_;
+  std::size_t cells_used_ = 0;
+  std::size_t entries_used_ = 0;
+  std::uint32_t generation_ = 1;
+  bool index_overflow_ = false;  // then lookups fall back to a scan over alive boxes
+  std::int64_t scan_ = 0;
+  std::uint32_t next_id_ = 1;
+  int last_slot_ = -1;  // consecutive points mostly hit the same box
+  std::size_t retire_cursor_ = 0;
+  std::uint64_t created_ = 0, merged_ = 0, retired_ = 0;
+};
+
+}  // namespace slant

@@ -1,0 +1,76 @@
+#pragma once
+// The whole method behind one object: a decoded scan plus the navigation
+// around it in, height + classified points + boxes + gate out.
+// Everything is allocated at construction; process() allocates nothing.
+#include <array>
+#include <cstdint>
+
+#include "slant/boxes.hpp"
+#include "slant/gate.hpp"
+#include "slant/geometry.hpp"
+#include "slant/ground.hpp"
+#include "slant/height.hpp"
+#include "slant/nav_buffer.hpp"
+#include "slant/scan.hpp"
+
+namespace slant {
+
+// Every threshold of the paper, with the paper's values as defaults.
+struct PipelineConfig {
+  Mount mount;
+  SelfHitMask self_hit;
+  HeightConfig height;
+  GroundConfig ground;
+  BoxConfig boxes;
+  GateConfig gate;
+  double max_range_m = 30.0;  // returns beyond are not trusted (UTM-30LX DMAX)
+  // Beyond the paper (off by default until the evaluation shows them better):
+  bool deskew = false;  // pose per step within the sweep instead of one per scan
+};
+
+enum class PointClass : std::uint8_t { kGround, kObstacle, kUnclassified };
+
+struct ClassifiedPoint {
+  Eigen::Vector3d p_ned;
+  std::int16_t step;
+  PointClass cls;
+};
+
+struct ScanResult {
+  std::int64_t scan_index = 0;  // scans processed so far, this one included
+  std::int64_t t_ns = 0;        // host time of the middle of the sweep
+  PoseStatus pose_status = PoseStatus::kNoAttitude;
+  Pose pose;  // at t_ns
+  HeightEstimate height;
+  GroundPlane plane;
+  int n_points = 0;
+  int ground_points = 0;
+  int obstacle_points = 0;
+  std::array<ClassifiedPoint, kMaxSteps> points{};
+  Gate gate;
+};
+
+class Pipeline {
+ public:
+  explicit Pipeline(const PipelineConfig& config = {});
+
+  // Processes one complete scan; scan.t_step0_ns and step_period_ns place its
+  // rays in host time, nav must hold the samples around them.
+  const ScanResult& process(const Scan& scan, const NavBuffer& nav);
+
+  const ScanResult& result() const { return result_; }
+  const BoxMerger& boxes() const { return boxes_; }
+  const PipelineConfig& config() const { return config_; }
+
+ private:
+  PipelineConfig config_;
+  RayTable rays_;
+  HeightEstimator height_;
+  GroundSeparator ground_;
+  BoxMerger boxes_;
+  GateScorer gate_;
+  ScanResult result_;
+  std::int64_t scans_ = 0;
+};
+
+}  // namespace slant
