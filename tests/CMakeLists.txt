@@ -21,6 +21,7 @@ endfunction()
 # --- end scip
 
 # --- slog + mavlink
+slant_test(test_slog LIBS slant::slog)
 # --- end slog + mavlink
 
 # --- sim
