@@ -15,6 +15,8 @@ function(slant_test name)
 endfunction()
 
 # --- core (tests added as they are written)
+slant_test(test_geometry LIBS slant::core)
+slant_test(test_height LIBS slant::core)
 # --- end core
 
 # --- scip (drivers/hokuyo)
