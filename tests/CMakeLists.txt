@@ -17,6 +17,10 @@ endfunction()
 # --- core (tests added as they are written)
 slant_test(test_geometry LIBS slant::core)
 slant_test(test_height LIBS slant::core)
+slant_test(test_ground LIBS slant::core)
+slant_test(test_boxes LIBS slant::core)
+slant_test(test_gate LIBS slant::core)
+slant_test(test_pipeline LIBS slant::core)
 # --- end core
 
 # --- scip (drivers/hokuyo)

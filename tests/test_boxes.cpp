@@ -1,0 +1,145 @@
+#include <catch2/catch.hpp>
+
+#include <random>
+
+#include "slant/boxes.hpp"
+
+using namespace slant;
+
+namespace {
+const Box* find_box_containing(const BoxMerger& m, const Eigen::Vector3d& p) {
+  for (int i = 0; i < m.size(); ++i) {
+    const Box& b = m[i];
+    if ((p.array() >= b.min_ned.array()).all() && (p.array() <= b.max_ned.array()).all()) return &b;
+  }
+  return nullptr;
+}
+}  // namespace
+
+TEST_CASE("a box grows to hold points inside its shell") {
+  BoxMerger m;
+  m.begin_scan(1);
+  const std::uint32_t id = m.add_point(Eigen::Vector3d(10, 0, -1));
+  CHECK(m.add_point(Eigen::Vector3d(10.05, 0.02, -1.08)) == id);  // inside the 0.1 m shell
+  CHECK(m.add_point(Eigen::Vector3d(10.12, 0.02, -1.08)) == id);  // 0.07 beyond the grown box
+  m.end_scan(Eigen::Vector3d::Zero());
+  REQUIRE(m.size() == 1);
+  const Box& b = m[0];
+  CHECK(b.hits == 3);
+  CHECK(b.min_ned.x() == Approx(10.0));
+  CHECK(b.max_ned.x() == Approx(10.12));
+  CHECK(b.min_ned.z() == Approx(-1.08));
+  CHECK(b.centroid().x() == Approx((10 + 10.05 + 10.12) / 3));
+}
+
+TEST_CASE("a point outside every shell starts a new box") {
+  BoxMerger m;
+  m.begin_scan(1);
+  const std::uint32_t a = m.add_point(Eigen::Vector3d(10, 0, -1));
+  const std::uint32_t b = m.add_point(Eigen::Vector3d(10.11, 0, -1));  // 0.11 > 0.1 shell
+  CHECK(a != b);
+  m.end_scan(Eigen::Vector3d::Zero());
+  // 0.11 apart is not closer than the combining threshold 0.1: they stay two.
+  CHECK(m.size() == 2);
+}
+
+TEST_CASE("boxes 0.2 m apart stay separate, boxes 0.05 m apart merge") {
+  BoxMerger m;
+  m.begin_scan(1);
+  for (int i = 0; i <= 5; ++i) m.add_point(Eigen::Vector3d(10, 0, -0.1 * i));      // box A: a vertical line
+  for (int i = 0; i <= 5; ++i) m.add_point(Eigen::Vector3d(10.2, 0, -0.1 * i));    // box B: 0.2 m beside it
+  m.end_scan(Eigen::Vector3d::Zero());
+  REQUIRE(m.size() == 2);
+
+  // Two boxes that grow toward each other in one scan, in an order that keeps
+  // them apart while points arrive, must merge at the end of the scan.
+  BoxMerger n;
+  n.begin_scan(1);
+  const std::uint32_t first = n.add_point(Eigen::Vector3d(20, 5, -1));
+  n.add_point(Eigen::Vector3d(20.3, 5, -1));
+  n.add_point(Eigen::Vector3d(20.22, 5, -1));  // grows B toward A
+  n.add_point(Eigen::Vector3d(20.09, 5, -1));  // grows A: gap 0.13 ... 0.05 after both
+  n.add_point(Eigen::Vector3d(20.15, 5, -1));  // joins one of them; gap closes below 0.1
+  n.end_scan(Eigen::Vector3d::Zero());
+  REQUIRE(n.size() == 1);
+  CHECK(n[0].hits == 5);
+  CHECK(n[0].id == first);  // the merge keeps the older id
+  CHECK(n[0].min_ned.x() == Approx(20.0));
+  CHECK(n[0].max_ned.x() == Approx(20.3));
+  CHECK(n.boxes_merged() == 1);
+}
+
+TEST_CASE("a pillar scanned over many scans is one box with all its hits") {
+  BoxMerger m;
+  // Scan line climbing a 0.1 m pillar: 2 hits per scan, 2.7 cm higher each scan.
+  for (int s = 0; s < 100; ++s) {
+    m.begin_scan(s);
+    const double z = -0.15 - 0.027 * s;
+    m.add_point(Eigen::Vector3d(0.0, -3.02, z));
+    m.add_point(Eigen::Vector3d(0.0, -2.98, z));
+    m.end_scan(Eigen::Vector3d(-14 + 0.125 * s, 0, -3));
+  }
+  REQUIRE(m.size() == 1);
+  CHECK(m[0].hits == 200);
+  CHECK(m[0].centroid().y() == Approx(-3.0).margin(1e-9));
+  CHECK(m[0].size().z() == Approx(0.027 * 99).margin(1e-9));
+}
+
+TEST_CASE("box memory is bounded over a long flight and lookups still work") {
+  BoxConfig config;
+  config.capacity = 512;
+  config.retire_distance_m = 40.0;
+  BoxMerger m(config);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> lateral(-10.0, 10.0);
+  // 30 km of flight, an obstacle point cloud every 0.5 m: far more boxes than the pool.
+  for (int s = 0; s < 60000; ++s) {
+    const double n = 0.5 * s;
+    m.begin_scan(s);
+    const Eigen::Vector3d p(n + 14.0, lateral(rng), -0.5);
+    m.add_point(p);
+    m.add_point(p + Eigen::Vector3d(0.01, 0.01, -0.05));
+    m.end_scan(Eigen::Vector3d(n, 0, -3));
+    REQUIRE(m.size() <= 512);
+  }
+  CHECK(m.boxes_retired() > 50000);
+  // Near boxes are still found: a point into the newest box's shell joins it.
+  const Box* newest = nullptr;
+  for (int i = 0; i < m.size(); ++i) {
+    if (newest == nullptr || m[i].id > newest->id) newest = &m[i];
+  }
+  REQUIRE(newest != nullptr);
+  const std::uint32_t id = newest->id;
+  m.begin_scan(60001);
+  CHECK(m.add_point(newest->max_ned + Eigen::Vector3d(0.05, 0.0, 0.0)) == id);
+  m.end_scan(Eigen::Vector3d(0.5 * 59999, 0, -3));
+  // Every box left is within the retire distance of the aircraft.
+  for (int i = 0; i < m.size(); ++i) CHECK(m[i].max_ned.x() > 0.5 * 59999 - 40.5);
+}
+
+TEST_CASE("a large box (wall) is found and merged like any other") {
+  BoxMerger m;
+  m.begin_scan(1);
+  // A 20 m wall along east, points every 5 cm: one box, larger than the index's per-box limit.
+  std::uint32_t id = 0;
+  for (int i = 0; i <= 400; ++i) id = m.add_point(Eigen::Vector3d(30, -10 + 0.05 * i, -1));
+  m.end_scan(Eigen::Vector3d::Zero());
+  REQUIRE(m.size() == 1);
+  CHECK(m[0].size().y() == Approx(20.0));
+  m.begin_scan(2);
+  CHECK(m.add_point(Eigen::Vector3d(30.05, 9.95, -1.02)) == id);
+  const Box* wall = find_box_containing(m, Eigen::Vector3d(30, 0, -1));
+  REQUIRE(wall != nullptr);
+  CHECK(wall->hits == 402);
+}
+
+TEST_CASE("box gap is the largest per-axis separation") {
+  Box a, b;
+  a.min_ned = Eigen::Vector3d(0, 0, 0);
+  a.max_ned = Eigen::Vector3d(1, 1, 1);
+  b.min_ned = Eigen::Vector3d(1.2, 0.5, 0.5);
+  b.max_ned = Eigen::Vector3d(2, 2, 2);
+  CHECK(box_gap(a, b) == Approx(0.2));
+  b.min_ned.x() = 0.5;
+  CHECK(box_gap(a, b) == Approx(0.0));
+}

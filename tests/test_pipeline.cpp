@@ -1,0 +1,141 @@
+#include <catch2/catch.hpp>
+
+#include "slant/pipeline.hpp"
+#include "synthetic_world.hpp"
+
+using namespace slant;
+
+namespace {
+constexpr std::int64_t kScanPeriodNs = 25'000'000;
+
+struct Flight {
+  PipelineConfig config;
+  test::World world;
+  double speed_mps = 5.0;
+  double height_m = 3.0;
+  double start_n = -30.0;
+};
+
+// Flies north along e = 0 at constant height; calls check(result, pose) each scan.
+template <typename Check>
+void fly(const Flight& f, int scans, Check check) {
+  Pipeline pipeline(f.config);
+  NavBuffer nav;
+  for (int i = 0; i < scans; ++i) {
+    const std::int64_t t0 = i * kScanPeriodNs;
+    Pose pose;
+    pose.p_ned = Eigen::Vector3d(f.start_n + f.speed_mps * static_cast<double>(t0) * 1e-9, 0.0, -f.height_m);
+    pose.v_ned = Eigen::Vector3d(f.speed_mps, 0, 0);
+    nav.add(AttitudeSample{t0, pose.q_ned_body});
+    nav.add(PositionSample{t0, pose.p_ned, pose.v_ned});
+    nav.add(AttitudeSample{t0 + 20'000'000, pose.q_ned_body});
+    nav.add(PositionSample{t0 + 20'000'000, pose.p_ned + pose.v_ned * 0.02, pose.v_ned});
+    const ScanResult& r = pipeline.process(f.world.scan_from(pose, f.config.mount, t0), nav);
+    check(r, pose, pipeline);
+  }
+}
+}  // namespace
+
+TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
+  Flight f;
+  f.config.mount.kappa_rad = 12.0 * kDegToRad;
+  f.world.prisms.push_back(test::pillar(0.0, -3.0, 0.1, 6.0));
+  f.world.prisms.push_back(test::pillar(0.0, 3.0, 0.1, 6.0));
+  double first_gate_distance = -1.0;
+  int obstacle_points = 0;
+  int misclassified_ground = 0;
+  fly(f, 220, [&](const ScanResult& r, const Pose& pose, const Pipeline&) {
+    REQUIRE(r.height.valid());
+    CHECK(r.height.height_m == Approx(3.0).margin(0.01));
+    for (int i = 0; i < r.n_points; ++i) {
+      const ClassifiedPoint& p = r.points[static_cast<std::size_t>(i)];
+      if (p.cls == PointClass::kObstacle) {
+        ++obstacle_points;
+        if (p.p_ned.z() > -0.05) ++misclassified_ground;
+      }
+    }
+    if (r.gate.found && first_gate_distance < 0) first_gate_distance = -pose.p_ned.x();
+  });
+  CHECK(obstacle_points > 100);
+  CHECK(misclassified_ground == 0);
+  // The scan line reaches the pillars 14.1 m ahead; 20 hits each take a few metres.
+  CHECK(first_gate_distance > 8.0);
+  CHECK(first_gate_distance < 14.2);
+
+  // The state at the end.
+  Pipeline pipeline(f.config);
+  fly(f, 220, [&](const ScanResult& r, const Pose&, const Pipeline& p) {
+    if (r.scan_index != 220) return;
+    REQUIRE(r.gate.found);
+    CHECK(r.gate.width_m == Approx(6.0).margin(0.05));
+    CHECK(r.gate.best.left_ned.y() == Approx(-3.0).margin(0.05));
+    CHECK(r.gate.best.right_ned.y() == Approx(3.0).margin(0.05));
+    CHECK(r.gate.center_ned.x() == Approx(0.0).margin(0.06));
+    CHECK(r.gate.passage_ne.x() == Approx(1.0).margin(1e-6));
+    int pillars = 0;
+    for (int i = 0; i < p.boxes().size(); ++i) {
+      const Box& b = p.boxes()[i];
+      if (b.hits < 20) continue;
+      ++pillars;
+      CHECK(b.size().x() < 0.12);
+      CHECK(b.size().y() < 0.12);
+      CHECK(std::abs(std::abs(b.centroid().y()) - 3.0) < 0.05);
+    }
+    CHECK(pillars == 2);
+  });
+}
+
+TEST_CASE("deskew places the rays of a moving sweep where they were measured") {
+  // With motion inside the sweep, a per-scan pose smears the scan line: a
+  // pillar's hits straddle its true place. The per-step pose puts them back.
+  for (bool deskew : {false, true}) {
+    Flight f;
+    f.config.deskew = deskew;
+    f.speed_mps = 10.0;
+    f.world.prisms.push_back(test::pillar(0.0, 3.0, 0.1, 6.0));
+    double worst = 0.0;
+    Pipeline pipeline(f.config);
+    NavBuffer nav;
+    for (int i = 0; i < 120; ++i) {
+      const std::int64_t t0 = i * kScanPeriodNs;
+      // Ranges measured from where the aircraft is at each step's own time.
+      Scan s;
+      s.first_step = 0; s.last_step = kMaxSteps - 1; s.count = kMaxSteps; s.t_step0_ns = t0;
+      const RayTable rays(f.config.mount);
+      for (int step = 0; step < kMaxSteps; ++step) {
+        const double t = static_cast<double>(t0 + step * s.step_period_ns) * 1e-9;
+        const Eigen::Vector3d o(f.start_n + f.speed_mps * t, 0, -f.height_m);
+        const double range = f.world.cast(o, rays.direction_body(step));
+        s.range_mm[static_cast<std::size_t>(step)] =
+            range < 30 ? static_cast<std::uint32_t>(std::lround(range * 1000)) : 1u;
+      }
+      for (std::int64_t t = t0; t < t0 + kScanPeriodNs; t += 5'000'000) {
+        const Eigen::Vector3d p(f.start_n + f.speed_mps * static_cast<double>(t) * 1e-9, 0, -f.height_m);
+        nav.add(AttitudeSample{t, Eigen::Quaterniond::Identity()});
+        nav.add(PositionSample{t, p, Eigen::Vector3d(f.speed_mps, 0, 0)});
+      }
+      const ScanResult& r = pipeline.process(s, nav);
+      for (int k = 0; k < r.n_points; ++k) {
+        const ClassifiedPoint& p = r.points[static_cast<std::size_t>(k)];
+        if (p.cls == PointClass::kObstacle && p.p_ned.z() < -0.5) worst = std::max(worst, std::abs(p.p_ned.x()));
+      }
+    }
+    INFO("deskew " << deskew);
+    if (deskew) {
+      CHECK(worst < 0.06);  // within the pillar's half width + mm rounding
+    } else {
+      CHECK(worst > 0.06);  // step 180..900 straddle 19 ms: up to ~0.13 m along track at 10 m/s
+    }
+  }
+}
+
+TEST_CASE("processing without navigation gives no points and an invalid height") {
+  Pipeline pipeline;
+  NavBuffer nav;
+  test::World world;
+  const ScanResult& r = pipeline.process(world.scan_from(Pose{}, Mount{}, 0), nav);
+  CHECK(r.pose_status == PoseStatus::kNoAttitude);
+  CHECK(r.n_points == 0);
+  CHECK(r.height.status == HeightStatus::kNoNavigation);
+  CHECK_FALSE(r.gate.found);
+}
