@@ -21,6 +21,7 @@ slant_test(test_ground LIBS slant::core)
 slant_test(test_boxes LIBS slant::core)
 slant_test(test_gate LIBS slant::core)
 slant_test(test_pipeline LIBS slant::core)
+slant_test(test_config LIBS slant::config)
 # --- end core
 
 # --- scip (drivers/hokuyo)
@@ -28,7 +29,9 @@ slant_test(test_pipeline LIBS slant::core)
 
 # --- slog + mavlink
 slant_test(test_slog LIBS slant::slog)
+slant_test(test_mavlink LIBS slant::mavlink)
 # --- end slog + mavlink
 
 # --- sim
+slant_test(test_sim LIBS slant::sim)
 # --- end sim
