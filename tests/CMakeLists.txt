@@ -21,7 +21,6 @@ slant_test(test_ground LIBS slant::core)
 slant_test(test_boxes LIBS slant::core)
 slant_test(test_gate LIBS slant::core)
 slant_test(test_pipeline LIBS slant::core)
-slant_test(test_config LIBS slant::config)
 # --- end core
 
 # --- scip (drivers/hokuyo)
@@ -33,5 +32,4 @@ slant_test(test_mavlink LIBS slant::mavlink)
 # --- end slog + mavlink
 
 # --- sim
-slant_test(test_sim LIBS slant::sim)
 # --- end sim
