@@ -17,3 +17,9 @@ slant_warnings(slant_core)
 
 add_subdirectory(slog)
 add_subdirectory(mavlink)
+
+# slant::config — the configuration file (toml++), shared by the daemon and the replay.
+add_library(slant_config config_file.cpp)
+add_library(slant::config ALIAS slant_config)
+target_link_libraries(slant_config PUBLIC slant_core PRIVATE tomlplusplus::tomlplusplus)
+slant_warnings(slant_config)

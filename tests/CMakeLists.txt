@@ -21,9 +21,16 @@ slant_test(test_ground LIBS slant::core)
 slant_test(test_boxes LIBS slant::core)
 slant_test(test_gate LIBS slant::core)
 slant_test(test_pipeline LIBS slant::core)
+slant_test(test_config LIBS slant::config)
+add_test(NAME "slant-mount:kappa for 3.1 m at 30 m" COMMAND slant-mount --max-height 3.1 --max-range 30)
+set_tests_properties("slant-mount:kappa for 3.1 m at 30 m" PROPERTIES PASS_REGULAR_EXPRESSION "kappa_deg = 5\\.93\n")
+add_test(NAME "slant-mount:height for kappa 12" COMMAND slant-mount --kappa 12 --max-range 30)
+set_tests_properties("slant-mount:height for kappa 12" PROPERTIES PASS_REGULAR_EXPRESSION "max_height_m = 6\\.24\n")
+add_test(NAME "slant-mount:bad usage exits 2" COMMAND sh -c "$<TARGET_FILE:slant-mount> --kappa 12 --max-height 3; test $? -eq 2")
 # --- end core
 
 # --- scip (drivers/hokuyo)
+slant_test(test_scip LIBS slant::hokuyo)
 # --- end scip
 
 # --- slog + mavlink
@@ -32,4 +39,5 @@ slant_test(test_mavlink LIBS slant::mavlink)
 # --- end slog + mavlink
 
 # --- sim
+slant_test(test_sim LIBS slant::sim)
 # --- end sim

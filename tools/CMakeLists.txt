@@ -1,1 +1,3 @@
 # Tools: slant-mount, slant-sim, slant-emulator, slant-calibrate.
+add_subdirectory(sim)
+add_subdirectory(mount)

@@ -1,0 +1,84 @@
+#include <catch2/catch.hpp>
+
+#include "slant/config_file.hpp"
+
+using namespace slant;
+
+namespace {
+std::string error_of(const std::string& text) {
+  Config c;
+  try {
+    apply_config(text, "test.toml", c);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+}  // namespace
+
+TEST_CASE("defaults are the paper's thresholds") {
+  const Config c;
+  CHECK(c.pipeline.ground.lift_m == 0.1);
+  CHECK(c.pipeline.boxes.growing_m == 0.1);
+  CHECK(c.pipeline.boxes.combining_m == 0.1);
+  CHECK(c.pipeline.gate.distance_m == 6.0);
+  CHECK(c.pipeline.gate.tolerance == 0.1);
+  CHECK(c.pipeline.gate.min_hits == 20);
+  CHECK(c.pipeline.ground.min_scans == 20);
+  CHECK(c.pipeline.ground.min_travel_m == 2.0);
+  CHECK(c.realtime.rate_hz == 40.0);
+}
+
+TEST_CASE("a file sets what it names and keeps the rest") {
+  Config c;
+  apply_config(R"(
+[mount]
+kappa_deg = 6.0
+lever_arm_m = [0.1, 0.0, 0.2]
+self_hit_steps = [[0, 30], [1050, 1080]]
+[gate]
+min_hits = 12
+[links]
+nav_sources = [[1, 1], [2, 0]]
+)", "test.toml", c);
+  CHECK(c.pipeline.mount.kappa_rad * kRadToDeg == Approx(6.0));
+  CHECK(c.pipeline.mount.lever_arm_body.z() == Approx(0.2));
+  CHECK(c.pipeline.self_hit.n_intervals == 2);
+  CHECK(c.pipeline.self_hit.step_intervals[1][0] == 1050);
+  CHECK(c.pipeline.gate.min_hits == 12);
+  CHECK(c.pipeline.gate.distance_m == 6.0);
+  REQUIRE(c.links.nav_sources.size() == 2);
+  CHECK(c.links.nav_sources[1].compid == 0);
+}
+
+TEST_CASE("unknown keys and tables are errors naming the key and the line") {
+  CHECK(error_of("[gate]\nmin_hit = 3\n") == "test.toml:2: key 'gate.min_hit': unknown key");
+  CHECK(error_of("[gates]\nmin_hits = 3\n").find("key 'gates': unknown key") != std::string::npos);
+  CHECK(error_of("[mount]\nkappa_deg = \"twelve\"\n") == "test.toml:2: key 'mount.kappa_deg': expected a number");
+  CHECK(error_of("[mount]\nkappa_deg = 95.0\n").find("must be within") != std::string::npos);
+  CHECK(error_of("[height]\nwindow = 0\n").find("key 'height.window'") != std::string::npos);
+  CHECK(error_of("[scanner]\ntimestamp_at = \"middle\"\n").find("\"step0\" or \"rear\"") != std::string::npos);
+  CHECK(error_of("[links]\nsigning_key = \"abc\"\n").find("64 hex") != std::string::npos);
+  CHECK(error_of("[mount\nkappa_deg = 1\n").rfind("test.toml:1:", 0) == 0);  // TOML syntax error: file:line:col
+}
+
+TEST_CASE("the printed configuration reads back to the same values") {
+  Config c;
+  apply_config("[mount]\nkappa_deg = 7.5\nupside_down = true\n[scanner]\nserial = \"/dev/ttyACM0\"\n"
+               "[pipeline]\ndeskew = true\n", "a.toml", c);
+  Config back;
+  apply_config(to_toml(c), "printed", back);
+  CHECK(back.pipeline.mount.kappa_rad == Approx(c.pipeline.mount.kappa_rad));
+  CHECK(back.pipeline.mount.upside_down);
+  CHECK(back.scanner.serial_device == "/dev/ttyACM0");
+  CHECK(back.pipeline.deskew);
+  CHECK(to_toml(back) == to_toml(c));
+}
+
+TEST_CASE("recording meta sets the mount and ignores keys it does not know") {
+  Mount m;
+  apply_recording_meta("[sensor]\nmodel = \"UTM-30LX\"\n[mount]\nkappa_deg = 6.0\nlever_arm_m = [0.0, 0.0, 0.1]\n"
+                       "upside_down = false\nfuture_key = 3\n[software]\nversion = \"x\"\n", "f.slog", m);
+  CHECK(m.kappa_rad * kRadToDeg == Approx(6.0));
+  CHECK(m.lever_arm_body.z() == Approx(0.1));
+}
