@@ -1,0 +1,811 @@
+// The simulator: scenario loader, ray casting, flight truth, timing, determinism.
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <memory>
+#include <new>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <catch2/catch.hpp>
+
+#include "slant/sim/scenario.hpp"
+#include "slant/sim/simulator.hpp"
+#include "slant/sim/world.hpp"
+
+using slant::sim::kNoHit;
+using slant::sim::ObjectKind;
+using slant::sim::parse_scenario;
+using slant::sim::Scenario;
+using slant::sim::ScenarioError;
+using slant::sim::SimNav;
+using slant::sim::SimScan;
+using slant::sim::Simulator;
+using slant::sim::World;
+using Catch::Matchers::Contains;
+
+// Counts heap allocations, to show that the warm simulation loop makes none.
+namespace {
+std::atomic<long> g_allocations{0};
+}
+void* operator new(std::size_t n) {
+  ++g_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+std::string error_of(const std::string& toml) {
+  try {
+    parse_scenario(toml, "bad.toml");
+  } catch (const ScenarioError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// A scenario without noise, flying north at 3 m over flat ground.
+Scenario quiet_scenario() {
+  Scenario s;
+  s.sensor.range_sigma_m = 0.0;
+  s.flight.waypoints = {{-10.0, 0.0, -3.0}, {0.0, 0.0, -3.0}};
+  return s;
+}
+
+// Runs a whole simulation, calling on_scan / on_nav for each event.
+template <typename OnScan, typename OnNav>
+void run(const Scenario& s, OnScan on_scan, OnNav on_nav) {
+  Simulator sim(s);
+  auto scan = std::make_unique<SimScan>();
+  SimNav nav{};
+  Simulator::Event kind{};
+  while (sim.next(kind, *scan, nav)) {
+    if (kind == Simulator::Event::kScan) on_scan(*scan);
+    else on_nav(nav);
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- scenario loader
+
+TEST_CASE("scenario: an empty file gives every default of scenario.md") {
+  const Scenario s = parse_scenario("", "empty.toml");
+  CHECK(s.name == "imav2010-gate");
+  CHECK(s.seed == 1);
+  CHECK(s.duration_s == 0.0);
+  CHECK(s.ground.slope_deg == 0.0);
+  CHECK(s.ground.roughness_m == 0.0);
+  CHECK(s.sensor.rate_hz == 40.0);
+  CHECK(s.sensor.first_step == 0);
+  CHECK(s.sensor.last_step == 1080);
+  CHECK(s.sensor.range_sigma_m == 0.01);
+  CHECK(s.sensor.max_range_m == 30.0);
+  CHECK(s.sensor.min_range_m == 0.023);
+  CHECK(s.sensor.dropout == 0.0);
+  CHECK(s.sensor.timestamp_at == slant::sim::TimestampAt::kStep0);
+  CHECK(s.sensor.clock_drift_ppm == 0.0);
+  CHECK(s.mount.kappa_deg == 12.0);
+  CHECK(s.mount.lever_arm_m == std::array<double, 3>{0.0, 0.0, 0.0});
+  CHECK_FALSE(s.mount.upside_down);
+  CHECK(s.nav.rate_hz == 50.0);
+  CHECK(s.nav.attitude_sigma_deg == 0.0);
+  CHECK(s.nav.latency_s == 0.0);
+  CHECK(s.flight.speed_mps == 5.0);
+  REQUIRE(s.flight.waypoints.size() == 2);
+  CHECK(s.flight.waypoints[0] == std::array<double, 3>{-40.0, 0.0, -3.0});
+  CHECK(s.flight.waypoints[1] == std::array<double, 3>{20.0, 0.0, -3.0});
+  CHECK(s.flight.yaw_along_path);
+  CHECK(s.flight.sway_period_s == 4.0);
+  CHECK(s.objects.empty());
+  CHECK_FALSE(s.gate.present);
+  CHECK(s.file == "empty.toml");
+}
+
+TEST_CASE("scenario: every key is read") {
+  const Scenario s = parse_scenario(R"(
+name = "t"
+seed = 7
+duration_s = 3
+[ground]
+slope_deg = 5
+slope_dir_deg = 90.0
+roughness_m = 0.05
+[sensor]
+rate_hz = 20
+first_step = 100
+last_step = 980
+range_sigma_m = 0.02
+max_range_m = 25
+min_range_m = 0.1
+dropout = 0.01
+timestamp_at = "rear"
+clock_drift_ppm = 50
+[mount]
+kappa_deg = 6
+lever_arm_m = [0.1, 0.0, 0.05]
+upside_down = true
+[nav]
+rate_hz = 100
+attitude_sigma_deg = 0.5
+attitude_bias_deg = [0.1, -0.2, 0.3]
+position_sigma_m = 0.02
+latency_s = 0.03
+[flight]
+speed_mps = 4
+waypoints = [[0, 0, -2], [10, 0, -2], [10, 10, -3]]
+yaw = 45
+pitch_deg = 2
+roll_deg = -1
+sway_deg = 3
+sway_period_s = 5
+[[object]]
+kind = "box"
+center = [1, 2]
+size = [0.5, 0.01, 0.5]
+yaw_deg = 30
+base_m = 1.5
+[[object]]
+kind = "cylinder"
+center = [3, 4]
+radius_m = 0.2
+height_m = 2
+[[object]]
+kind = "wire"
+from = [0, -3, -6]
+to = [0, 3, -6]
+radius_m = 0.005
+[gate]
+left = [0, -3]
+right = [0, 3]
+)",
+                                    "full.toml");
+  CHECK(s.name == "t");
+  CHECK(s.seed == 7);
+  CHECK(s.duration_s == 3.0);
+  CHECK(s.ground.slope_deg == 5.0);
+  CHECK(s.ground.slope_dir_deg == 90.0);
+  CHECK(s.ground.roughness_m == 0.05);
+  CHECK(s.sensor.rate_hz == 20.0);
+  CHECK(s.sensor.first_step == 100);
+  CHECK(s.sensor.last_step == 980);
+  CHECK(s.sensor.range_sigma_m == 0.02);
+  CHECK(s.sensor.max_range_m == 25.0);
+  CHECK(s.sensor.min_range_m == 0.1);
+  CHECK(s.sensor.dropout == 0.01);
+  CHECK(s.sensor.timestamp_at == slant::sim::TimestampAt::kRear);
+  CHECK(s.sensor.clock_drift_ppm == 50.0);
+  CHECK(s.mount.kappa_deg == 6.0);
+  CHECK(s.mount.lever_arm_m == std::array<double, 3>{0.1, 0.0, 0.05});
+  CHECK(s.mount.upside_down);
+  CHECK(s.nav.rate_hz == 100.0);
+  CHECK(s.nav.attitude_sigma_deg == 0.5);
+  CHECK(s.nav.attitude_bias_deg == std::array<double, 3>{0.1, -0.2, 0.3});
+  CHECK(s.nav.position_sigma_m == 0.02);
+  CHECK(s.nav.latency_s == 0.03);
+  CHECK(s.flight.speed_mps == 4.0);
+  REQUIRE(s.flight.waypoints.size() == 3);
+  CHECK(s.flight.waypoints[2] == std::array<double, 3>{10.0, 10.0, -3.0});
+  CHECK_FALSE(s.flight.yaw_along_path);
+  CHECK(s.flight.yaw_deg == 45.0);
+  CHECK(s.flight.pitch_deg == 2.0);
+  CHECK(s.flight.roll_deg == -1.0);
+  CHECK(s.flight.sway_deg == 3.0);
+  CHECK(s.flight.sway_period_s == 5.0);
+  REQUIRE(s.objects.size() == 3);
+  CHECK(s.objects[0].kind == ObjectKind::kBox);
+  CHECK(s.objects[0].center == std::array<double, 2>{1.0, 2.0});
+  CHECK(s.objects[0].size == std::array<double, 3>{0.5, 0.01, 0.5});
+  CHECK(s.objects[0].yaw_deg == 30.0);
+  CHECK(s.objects[0].base_m == 1.5);
+  CHECK(s.objects[1].kind == ObjectKind::kCylinder);
+  CHECK(s.objects[1].radius_m == 0.2);
+  CHECK(s.objects[1].height_m == 2.0);
+  CHECK(s.objects[2].kind == ObjectKind::kWire);
+  CHECK(s.objects[2].from == std::array<double, 3>{0.0, -3.0, -6.0});
+  CHECK(s.objects[2].to == std::array<double, 3>{0.0, 3.0, -6.0});
+  CHECK(s.gate.present);
+  CHECK(s.gate.right == std::array<double, 2>{0.0, 3.0});
+}
+
+TEST_CASE("scenario: an unknown key is an error naming the file, line and key") {
+  const std::string msg = error_of("[sensor]\nrate_hz = 40\nrat_hz = 3\n");
+  CHECK_THAT(msg, Contains("bad.toml:3:"));
+  CHECK_THAT(msg, Contains("sensor.rat_hz"));
+  CHECK_THAT(msg, Contains("unknown key"));
+  CHECK_THAT(error_of("speed = 3\n"), Contains("speed: unknown key"));
+  CHECK_THAT(error_of("[sky]\n"), Contains("sky: unknown key"));
+}
+
+TEST_CASE("scenario: a key of another object kind is an error") {
+  const std::string msg = error_of("[[object]]\nkind = \"box\"\nradius_m = 0.2\n");
+  CHECK_THAT(msg, Contains("object[0].radius_m"));
+  CHECK_THAT(msg, Contains("cylinder or wire, not of a box"));
+  CHECK_THAT(error_of("[[object]]\nkind = \"box\"\n[[object]]\nkind = \"wire\"\nfrom = [0,0,0]\n"
+                      "to = [1,0,0]\nradius_m = 0.01\ncenter = [0, 0]\n"),
+             Contains("object[1].center: key of a box or cylinder, not of a wire"));
+  CHECK_THAT(error_of("[[object]]\nkind = \"cylinder\"\ncenter = [0, 0]\nheight_m = 2\n"),
+             Contains("object[0].radius_m: required for a cylinder"));
+  CHECK_THAT(error_of("[[object]]\nkind = \"pyramid\"\n"), Contains("object[0].kind"));
+}
+
+TEST_CASE("scenario: impossible values and wrong types are errors naming the key") {
+  struct Case {
+    const char* toml;
+    const char* key;
+  };
+  const Case cases[] = {
+      {"[[object]]\nsize = [0.1, -0.1, 6]\n", "object[0].size"},
+      {"[sensor]\nrate_hz = 0\n", "sensor.rate_hz"},
+      {"[sensor]\nrate_hz = -40\n", "sensor.rate_hz"},
+      {"[sensor]\nfirst_step = 600\nlast_step = 500\n", "sensor.first_step"},
+      {"[sensor]\nlast_step = 1081\n", "sensor.last_step"},
+      {"[sensor]\nfirst_step = -1\n", "sensor.first_step"},
+      {"[sensor]\nfirst_step = 1.5\n", "sensor.first_step"},
+      {"[sensor]\ndropout = 1.5\n", "sensor.dropout"},
+      {"[sensor]\nmin_range_m = 40\n", "sensor.min_range_m"},
+      {"[sensor]\ntimestamp_at = \"middle\"\n", "sensor.timestamp_at"},
+      {"[sensor]\nrate_hz = \"fast\"\n", "sensor.rate_hz"},
+      {"[sensor]\nrange_sigma_m = nan\n", "sensor.range_sigma_m"},
+      {"[flight]\nwaypoints = [[0, 0, -3]]\n", "flight.waypoints"},
+      {"[flight]\nwaypoints = [[0, 0, -3], [0, 0]]\n", "flight.waypoints[1]"},
+      {"[flight]\nspeed_mps = 0\n", "flight.speed_mps"},
+      {"[flight]\nyaw = \"north\"\n", "flight.yaw"},
+      {"[flight]\nsway_period_s = 0\n", "flight.sway_period_s"},
+      {"[nav]\nrate_hz = 0\n", "nav.rate_hz"},
+      {"[nav]\nlatency_s = -0.1\n", "nav.latency_s"},
+      {"[nav]\nattitude_bias_deg = [0, 0]\n", "nav.attitude_bias_deg"},
+      {"[mount]\nupside_down = 1\n", "mount.upside_down"},
+      {"[ground]\nroughness_m = -0.1\n", "ground.roughness_m"},
+      {"seed = -1\n", "seed"},
+      {"duration_s = -1\n", "duration_s"},
+      {"sensor = 3\n", "sensor"},
+      {"[[object]]\nkind = \"cylinder\"\ncenter = [0, 0]\nradius_m = -1\nheight_m = 2\n",
+       "object[0].radius_m"},
+      {"[[object]]\nkind = \"wire\"\nfrom = [0, 0, -1]\nto = [0, 0, -1]\nradius_m = 0.01\n",
+       "object[0].to"},
+      {"[gate]\nleft = [0, 1]\nright = [0, 1]\n", "gate.right"},
+  };
+  for (const Case& c : cases) {
+    INFO(c.toml);
+    const std::string msg = error_of(c.toml);
+    CHECK_THAT(msg, Contains(std::string("bad.toml:")));
+    CHECK_THAT(msg, Contains(std::string(c.key) + ":"));
+  }
+  // The place of a range error is the offending line.
+  CHECK_THAT(error_of("[sensor]\nfirst_step = 10\n\nrate_hz = -1\n"),
+             Contains("bad.toml:4:11: sensor.rate_hz: must be > 0"));
+}
+
+TEST_CASE("scenario: unreadable file and TOML syntax errors name the file") {
+  try {
+    slant::sim::load_scenario("/nonexistent/dir/x.toml");
+    FAIL("no error");
+  } catch (const ScenarioError& e) {
+    CHECK_THAT(std::string(e.what()), Contains("/nonexistent/dir/x.toml"));
+    CHECK_THAT(std::string(e.what()), Contains("cannot open"));
+  }
+  CHECK_THAT(error_of("name = \"a\"\n[sensor\n"), Contains("bad.toml:2:"));
+  CHECK_THAT(error_of("name = \"a\"\n[sensor\n"), Contains("TOML syntax"));
+}
+
+TEST_CASE("scenario: load_scenario reads a file") {
+  const std::string path = std::string(SLANT_BINARY_DIR) + "/test_sim_load.toml";
+  {
+    std::ofstream f(path);
+    f << "name = \"from-file\"\n[sensor]\nrate_hz = 20\n";
+  }
+  const Scenario s = slant::sim::load_scenario(path);
+  CHECK(s.name == "from-file");
+  CHECK(s.sensor.rate_hz == 20.0);
+  CHECK(s.file == path);
+}
+
+// ---------------------------------------------------------------- ray casting
+
+TEST_CASE("ray: straight down from 3 m hits the flat ground at 3.000 m") {
+  const World w(Scenario{});
+  CHECK(w.cast({0, 0, -3}, {0, 0, 1}, 30.0) == Approx(3.0).margin(1e-12));
+  CHECK(w.cast({12.5, -7, -3}, {0, 0, 1}, 30.0) == Approx(3.0).margin(1e-12));
+  CHECK(w.cast({0, 0, -3}, {0, 0, -1}, 30.0) == kNoHit);  // up: nothing
+  CHECK(w.cast({0, 0, -3}, {1, 0, 0}, 30.0) == kNoHit);   // level: never reaches it
+  CHECK(w.cast({0, 0, -40}, {0, 0, 1}, 30.0) == kNoHit);  // beyond range
+}
+
+TEST_CASE("ray: centre ray at kappa 12 deg in level flight at 3 m is 3/sin(12 deg) long") {
+  Scenario s = quiet_scenario();
+  const Simulator sim(s);
+  const Eigen::Vector3d d = sim.ray_body(540);
+  CHECK(d.x() == Approx(std::cos(12 * kDeg)));
+  CHECK(d.y() == Approx(0.0).margin(1e-15));
+  CHECK(d.z() == Approx(std::sin(12 * kDeg)));
+  CHECK(sim.world().cast({0, 0, -3}, d, 30.0) == Approx(14.4292).epsilon(1e-5));
+
+  // The same through a whole simulated scan, in millimetres.
+  run(
+      s, [&](const SimScan& scan) { CHECK(scan.range_mm[540] == 14429); },
+      [](const SimNav&) {});
+}
+
+TEST_CASE("ray: scan angles and the upside-down mount") {
+  Scenario s = quiet_scenario();
+  s.mount.kappa_deg = 0.0;
+  const Simulator upright(s);
+  // step 900: alpha = +90 deg, counter-clockwise seen from above = to the left (-y body).
+  CHECK(upright.ray_body(900).y() == Approx(-1.0));
+  CHECK(upright.ray_body(180).y() == Approx(1.0));
+  CHECK(upright.ray_body(0).x() == Approx(std::cos(135 * kDeg)));
+  s.mount.upside_down = true;
+  const Simulator flipped(s);
+  CHECK(flipped.ray_body(900).y() == Approx(1.0));
+  CHECK(flipped.ray_body(540).x() == Approx(1.0));
+}
+
+TEST_CASE("ray: boxes, plain and turned") {
+  Scenario s;
+  slant::sim::ObjectSpec box;
+  box.center = {10.0, 0.0};
+  box.size = {1.0, 1.0, 2.0};
+  s.objects.push_back(box);
+  box.center = {10.0, 20.0};
+  box.yaw_deg = 45.0;
+  s.objects.push_back(box);
+  const World w(s);
+  CHECK(w.cast({0, 0, -1}, {1, 0, 0}, 30.0) == Approx(9.5));
+  CHECK(w.cast({0, 20, -1}, {1, 0, 0}, 30.0) == Approx(10.0 - std::sqrt(0.5)));
+  CHECK(w.cast({0, 0, -2.5}, {1, 0, 0}, 30.0) == kNoHit);  // over the top (2 m)
+  CHECK(w.cast({10, 0, -5}, {0, 0, 1}, 30.0) == Approx(3.0));  // onto the top
+  CHECK(w.cast({0, 0.6, -1}, {1, 0, 0}, 30.0) == kNoHit);  // beside it
+}
+
+TEST_CASE("ray: a box with base_m floats above the ground") {
+  Scenario s;
+  slant::sim::ObjectSpec flag;
+  flag.center = {10.0, 0.0};
+  flag.size = {0.5, 0.01, 0.5};
+  flag.base_m = 1.5;
+  s.objects.push_back(flag);
+  const World w(s);
+  CHECK(w.cast({0, 0, -1.75}, {1, 0, 0}, 30.0) == Approx(9.75));
+  CHECK(w.cast({0, 0, -1.4}, {1, 0, 0}, 30.0) == kNoHit);
+  CHECK(w.cast({0, 0, -2.1}, {1, 0, 0}, 30.0) == kNoHit);
+  CHECK(w.cast({10, 0, -5}, {0, 0, 1}, 30.0) == Approx(3.0));  // top at 2 m
+}
+
+TEST_CASE("ray: a vertical cylinder, side and top") {
+  Scenario s;
+  slant::sim::ObjectSpec c;
+  c.kind = ObjectKind::kCylinder;
+  c.center = {10.0, 0.0};
+  c.radius_m = 0.5;
+  c.height_m = 6.0;
+  s.objects.push_back(c);
+  const World w(s);
+  CHECK(w.cast({0, 0, -1}, {1, 0, 0}, 30.0) == Approx(9.5));
+  CHECK(w.cast({0, 0.3, -1}, {1, 0, 0}, 30.0) == Approx(10.0 - std::sqrt(0.25 - 0.09)));
+  CHECK(w.cast({10, 0.2, -10}, {0, 0, 1}, 30.0) == Approx(4.0));
+  CHECK(w.cast({0, 0, -6.5}, {1, 0, 0}, 30.0) == kNoHit);
+}
+
+TEST_CASE("ray: a wire, across and end-on") {
+  Scenario s;
+  slant::sim::ObjectSpec wire;
+  wire.kind = ObjectKind::kWire;
+  wire.from = {10.0, -5.0, -4.0};
+  wire.to = {10.0, 5.0, -4.0};
+  wire.radius_m = 0.01;
+  s.objects.push_back(wire);
+  wire.from = {10.0, 30.0, -4.0};
+  wire.to = {20.0, 30.0, -4.0};
+  s.objects.push_back(wire);
+  const World w(s);
+  CHECK(w.cast({0, 0, -4}, {1, 0, 0}, 30.0) == Approx(9.99));
+  CHECK(w.cast({0, 0, -4.02}, {1, 0, 0}, 30.0) == kNoHit);
+  CHECK(w.cast({0, 6, -4}, {1, 0, 0}, 30.0) == kNoHit);  // past its end
+  CHECK(w.cast({0, 30, -4}, {1, 0, 0}, 30.0) == Approx(9.99));  // into the rounded end
+  // A slanted ray down onto the wire: from 4 m above it, 45 deg.
+  const Eigen::Vector3d down45 = Eigen::Vector3d(1, 0, 1).normalized();
+  CHECK(w.cast({6, 0, -8}, down45, 30.0) == Approx(4 * std::sqrt(2.0) - 0.01).epsilon(1e-4));
+}
+
+TEST_CASE("ray: the nearest hit wins") {
+  Scenario s;
+  slant::sim::ObjectSpec near_box, far_box;
+  near_box.center = {8.0, 0.0};
+  near_box.size = {0.2, 0.2, 3.0};
+  far_box.center = {5.0, 0.0};
+  far_box.size = {0.2, 0.2, 3.0};
+  s.objects = {near_box, far_box};
+  const World w(s);
+  CHECK(w.cast({0, 0, -1}, {1, 0, 0}, 30.0) == Approx(4.9));
+  // And the ground in front of a box: looking down steeply before reaching it.
+  const Eigen::Vector3d d = Eigen::Vector3d(1, 0, 1).normalized();
+  CHECK(w.cast({0, 0, -1}, d, 30.0) == Approx(std::sqrt(2.0)));
+}
+
+TEST_CASE("ray: sloped ground") {
+  Scenario s;
+  s.ground.slope_deg = 5.0;  // rising toward north
+  const World w(s);
+  const double rise = std::tan(5 * kDeg);
+  CHECK(w.ground().height_m(10, 3) == Approx(10 * rise));
+  CHECK(w.cast({10, 0, -3}, {0, 0, 1}, 30.0) == Approx(3.0 - 10 * rise));
+  CHECK(w.cast({0, 0, -0.5}, {1, 0, 0}, 30.0) == Approx(0.5 / rise));
+  CHECK(w.cast({0, 0, -0.5}, {-1, 0, 0}, 30.0) == kNoHit);  // falls away behind
+  s.ground.slope_dir_deg = 90.0;  // rising toward east
+  const World east(s);
+  CHECK(east.ground().height_m(0, 10) == Approx(10 * rise));
+  CHECK(east.ground().height_m(10, 0) == Approx(0.0).margin(1e-12));
+  CHECK(east.cast({0, 0, -0.5}, {0, 1, 0}, 30.0) == Approx(0.5 / rise));
+}
+
+TEST_CASE("ray: objects stand on sloped ground") {
+  Scenario s;
+  s.ground.slope_deg = 5.0;
+  slant::sim::ObjectSpec pillar;
+  pillar.center = {10.0, 0.0};
+  pillar.size = {0.1, 0.1, 6.0};
+  s.objects.push_back(pillar);
+  const World w(s);
+  const double ground_m = 10 * std::tan(5 * kDeg);
+  CHECK(w.cast({10, 0, -10}, {0, 0, 1}, 30.0) == Approx(10 - ground_m - 6.0));
+  CHECK(w.primitives()[0].d_top == Approx(-(ground_m + 6.0)));
+  // The bottom reaches the lowest ground under the footprint.
+  CHECK(w.primitives()[0].d_bottom >= -(ground_m - 0.05 * std::tan(5 * kDeg)) - 1e-9);
+}
+
+TEST_CASE("ray: rough ground is smooth, has the asked std, and rays stop on it") {
+  Scenario s;
+  s.ground.roughness_m = 0.05;
+  s.seed = 11;
+  const World w(s);
+  const auto& g = w.ground();
+  double sum = 0, sum2 = 0, max_step = 0, max_abs = 0;
+  int n = 0;
+  for (double x = -50; x <= 50; x += 0.5)
+    for (double y = -50; y <= 50; y += 0.5) {
+      const double h = g.height_m(x, y);
+      sum += h;
+      sum2 += h * h;
+      ++n;
+      max_step = std::max(max_step, std::abs(g.height_m(x + 0.05, y) - h));
+      max_abs = std::max(max_abs, std::abs(h));
+    }
+  CHECK(max_abs <= g.roughness_bound_m());
+  CHECK(max_abs > 2 * 0.05);
+  const double mean = sum / n;
+  const double sd = std::sqrt(sum2 / n - mean * mean);
+  CHECK(sd == Approx(0.05).epsilon(0.25));
+  CHECK(max_step < 0.02);  // smooth: < 2 cm per 5 cm
+  // Straight down: the hit is at the field's height.
+  CHECK(w.cast({3.3, -1.7, -3}, {0, 0, 1}, 30.0) == Approx(3.0 - g.height_m(3.3, -1.7)));
+  // A grazing ray stops on the surface, and no earlier point along it is below ground.
+  const Eigen::Vector3d o(0, 0, -3);
+  for (int k = 0; k < 20; ++k) {
+    const double a = (-60 + 6 * k) * kDeg;
+    const Eigen::Vector3d u =
+        Eigen::Vector3d(std::cos(a) * std::cos(12 * kDeg), std::sin(a), std::sin(12 * kDeg));
+    const double t = w.cast(o, u, 30.0);
+    REQUIRE(t != kNoHit);
+    const Eigen::Vector3d hit = o + t * u;
+    CHECK(w.height_above_ground_m(hit) == Approx(0.0).margin(1e-6));
+    double lowest_before = 1e9;
+    for (double tt = 0.0; tt < t - 0.01; tt += 0.01)
+      lowest_before = std::min(lowest_before, w.height_above_ground_m(o + tt * u));
+    CHECK(lowest_before > 0.0);
+  }
+}
+
+// ---------------------------------------------------------------- flight and truth
+
+TEST_CASE("truth: hag over a slope, flying level and following the terrain") {
+  Scenario s = quiet_scenario();
+  s.ground.slope_deg = 5.0;
+  const double rise = std::tan(5 * kDeg);
+  int scans = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++scans;
+        CHECK(scan.truth.d == Approx(-3.0));
+        CHECK(scan.truth.hag_m == Approx(3.0 - scan.truth.n * rise));
+      },
+      [](const SimNav&) {});
+  CHECK(scans > 0);
+  // Waypoints 3 m above the sloped ground: constant height above it.
+  s.flight.waypoints = {{-10.0, 0.0, -(3.0 - 10 * rise)}, {10.0, 0.0, -(3.0 + 10 * rise)}};
+  run(
+      s, [&](const SimScan& scan) { CHECK(scan.truth.hag_m == Approx(3.0).margin(1e-9)); },
+      [](const SimNav&) {});
+}
+
+TEST_CASE("truth: pose at mid-sweep, yaw along the leg, hover after the last waypoint") {
+  Scenario s = quiet_scenario();
+  s.flight.waypoints = {{0.0, 0.0, -3.0}, {0.0, 5.0, -3.0}};  // east, 1 s
+  s.duration_s = 2.0;
+  std::vector<SimScan> scans;
+  scans.reserve(100);
+  run(s, [&](const SimScan& scan) { scans.push_back(scan); }, [](const SimNav&) {});
+  REQUIRE(scans.size() == 80);  // floor((2 - 0.0188) / 0.025) + 1
+  // Scan 0: middle of the sweep (step 540) at 540/1440 of 25 ms = 9.375 ms.
+  CHECK(scans[0].truth.e == Approx(5.0 * 0.009375));
+  CHECK(scans[0].truth.yaw_deg == Approx(90.0));
+  CHECK(scans[10].truth.e == Approx(5.0 * (0.25 + 0.009375)));
+  CHECK(scans.back().truth.e == Approx(5.0));  // hovering at the end
+  CHECK(scans.back().truth.n == Approx(0.0).margin(1e-12));
+}
+
+TEST_CASE("truth: sway moves roll and pitch") {
+  Scenario s = quiet_scenario();
+  s.flight.sway_deg = 4.0;
+  s.flight.sway_period_s = 2.0;
+  s.flight.pitch_deg = 1.0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        const double t = static_cast<double>(scan.t_step0_ns - Simulator::kFlightStartNs) * 1e-9 +
+                         540.0 / 1440.0 * 0.025;
+        CHECK(scan.truth.roll_deg == Approx(4.0 * std::sin(kPi * t)).margin(1e-9));
+        CHECK(scan.truth.pitch_deg == Approx(1.0 + 4.0 * std::cos(kPi * t)).margin(1e-9));
+      },
+      [](const SimNav&) {});
+}
+
+TEST_CASE("sweep: each step is measured at its own time (motion within the scan)") {
+  // Level rays (kappa 0) onto a wide wall 20 m north, flying at it at 5 m/s:
+  // step 680 (alpha +35 deg) is measured 280/1440 of a turn after step 400 (-35 deg).
+  Scenario s = quiet_scenario();
+  s.mount.kappa_deg = 0.0;
+  s.flight.waypoints = {{0.0, 0.0, -3.0}, {5.0, 0.0, -3.0}};
+  slant::sim::ObjectSpec wall;
+  wall.center = {20.0, 0.0};
+  wall.size = {0.2, 60.0, 10.0};
+  s.objects.push_back(wall);
+  int scans = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++scans;
+        const double c = std::cos(35 * kDeg);
+        const double early_m = scan.range_mm[400] * 1e-3 * c;
+        const double late_m = scan.range_mm[680] * 1e-3 * c;
+        CHECK(early_m - late_m == Approx(5.0 * 280.0 / 1440.0 * 0.025).margin(0.0015));
+        const double t400 = static_cast<double>(scan.t_step0_ns - Simulator::kFlightStartNs) * 1e-9 +
+                            400.0 / 1440.0 * 0.025;
+        CHECK(early_m == Approx(19.9 - 5.0 * t400).margin(0.0012));
+      },
+      [](const SimNav&) {});
+  CHECK(scans == 40);
+}
+
+TEST_CASE("sensor: range codes for no return, beyond max range, too near, dropout") {
+  Scenario s = quiet_scenario();
+  s.sensor.max_range_m = 10.0;
+  slant::sim::ObjectSpec post;  // a post just right of the scanner
+  post.center = {0.0, 0.0};
+  post.size = {0.01, 0.01, 6.0};
+  s.objects.push_back(post);
+  // Hovering at 2 m, 1 cm left of the post.
+  s.flight.waypoints = {{0.0, -0.01, -2.0}, {0.0, -0.0101, -2.0}};
+  s.flight.speed_mps = 0.0001;
+  s.flight.yaw_along_path = false;  // nose north
+  s.duration_s = 0.1;
+  int scans = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++scans;
+        CHECK(scan.range_mm[540] == 9619);  // 2 / sin 12 deg: within 10 m
+        CHECK(scan.range_mm[420] == 1);     // alpha -30 deg: ground 11.1 m away, beyond 10 m
+        CHECK(scan.range_mm[1080] == 1);    // up and behind: nothing
+        CHECK(scan.range_mm[180] == 2);     // alpha -90 deg: the post, 5 mm away
+      },
+      [](const SimNav&) {});
+  CHECK(scans == 4);
+  s.objects.clear();
+  s.sensor.max_range_m = 30.0;
+  s.sensor.dropout = 0.25;
+  s.duration_s = 1.0;
+  long hits = 0, dropped = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        for (std::size_t k = 300; k <= 780; ++k) (scan.range_mm[k] == 1 ? dropped : hits)++;
+      },
+      [](const SimNav&) {});
+  CHECK(hits + dropped == 40 * 481);
+  CHECK(static_cast<double>(dropped) / static_cast<double>(hits + dropped) ==
+        Approx(0.25).margin(0.015));
+}
+
+TEST_CASE("sensor: range noise has the asked sigma and is rounded to mm") {
+  Scenario s = quiet_scenario();
+  s.sensor.range_sigma_m = 0.01;
+  double sum = 0, sum2 = 0;
+  int n = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        const double err = scan.range_mm[540] * 1e-3 - 3.0 / std::sin(12 * kDeg);
+        sum += err;
+        sum2 += err * err;
+        ++n;
+      },
+      [](const SimNav&) {});
+  REQUIRE(n == 80);
+  CHECK(sum / n == Approx(0.0).margin(0.004));
+  CHECK(std::sqrt(sum2 / n) == Approx(0.01).epsilon(0.25));
+}
+
+// ---------------------------------------------------------------- determinism
+
+TEST_CASE("determinism: the same seed gives the same events, another seed differs") {
+  auto record = [](const Scenario& s) {
+    std::vector<std::uint32_t> ranges;
+    std::vector<double> nav;
+    run(
+        s, [&](const SimScan& scan) { ranges.insert(ranges.end(), scan.range_mm.begin(), scan.range_mm.end()); },
+        [&](const SimNav& n) {
+          nav.insert(nav.end(), {static_cast<double>(n.t_arrival_ns), n.roll_rad, n.pitch_rad,
+                                 n.yaw_rad, n.p_ned.x(), n.p_ned.y(), n.p_ned.z()});
+        });
+    return std::make_pair(ranges, nav);
+  };
+  Scenario s = quiet_scenario();
+  s.sensor.range_sigma_m = 0.01;
+  s.sensor.dropout = 0.01;
+  s.ground.roughness_m = 0.03;
+  s.nav.attitude_sigma_deg = 0.5;
+  s.nav.position_sigma_m = 0.02;
+  s.flight.waypoints = {{0.0, 0.0, -3.0}, {2.0, 0.0, -3.0}};
+  const auto a = record(s);
+  const auto b = record(s);
+  CHECK(a.first == b.first);
+  CHECK(a.second == b.second);
+  s.seed = 2;
+  const auto c = record(s);
+  REQUIRE(c.first.size() == a.first.size());
+  CHECK(c.first != a.first);
+  CHECK(c.second != a.second);
+}
+
+// ---------------------------------------------------------------- timing
+
+TEST_CASE("timing: 40 Hz scans, last byte (1081/1440) x 25 ms + 1 ms after step 0") {
+  Scenario s = quiet_scenario();
+  std::vector<std::pair<std::int64_t, std::int64_t>> t;
+  run(
+      s, [&](const SimScan& scan) { t.emplace_back(scan.t_step0_ns, scan.t_last_byte_ns); },
+      [](const SimNav&) {});
+  REQUIRE(t.size() == 80);  // 10 m at 5 m/s
+  CHECK(t[0].first == Simulator::kFlightStartNs);
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    CHECK(t[i].second - t[i].first == 18'767'361 + 1'000'000);  // 1081/1440 * 25 ms, rounded
+    if (i > 0) CHECK(t[i].first - t[i - 1].first == 25'000'000);
+  }
+  s.sensor.last_step = 720;
+  s.sensor.first_step = 360;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        CHECK(scan.t_last_byte_ns - scan.t_step0_ns == 12'517'361 + 1'000'000);
+        CHECK(scan.range_mm[100] == 1);  // outside the asked steps
+      },
+      [](const SimNav&) {});
+}
+
+TEST_CASE("timing: sensor clock drift shows in sensor_time_ms, timestamp_at rear is 3 ms earlier") {
+  auto stamps = [](const Scenario& s) {
+    std::vector<std::pair<std::int64_t, std::uint32_t>> out;
+    run(s, [&](const SimScan& scan) { out.emplace_back(scan.t_step0_ns, scan.sensor_time_ms); },
+        [](const SimNav&) {});
+    return out;
+  };
+  Scenario s = quiet_scenario();
+  const auto ideal = stamps(s);
+  REQUIRE(ideal.size() == 80);
+  CHECK(ideal[0].second == Simulator::kSensorTimeAtZeroMs + 100);
+  CHECK(ideal.back().second - ideal[0].second == 79 * 25);
+  s.sensor.clock_drift_ppm = 1000.0;  // exaggerated: 1 ms per second
+  const auto fast = stamps(s);
+  REQUIRE(fast.size() == 80);
+  // The sensor still sees 25 ms per turn on its own clock, so true time per scan is shorter.
+  CHECK(fast.back().second - fast[0].second == 79 * 25);
+  const double true_ms = static_cast<double>(fast.back().first - fast[0].first) * 1e-6;
+  CHECK(true_ms == Approx(79 * 25 / 1.001).margin(1e-3));
+  // Against true time, the counter gains 1 ms per second.
+  CHECK(fast.back().second - (Simulator::kSensorTimeAtZeroMs + fast.back().first / 1'000'000) == 2);
+  s.sensor.clock_drift_ppm = 0.0;
+  s.sensor.timestamp_at = slant::sim::TimestampAt::kRear;
+  const auto rear = stamps(s);
+  for (std::size_t i = 0; i < rear.size(); ++i) {
+    CHECK(rear[i].first == ideal[i].first);
+    CHECK(ideal[i].second - rear[i].second == 4);  // 3.125 ms earlier, counter floors
+  }
+}
+
+TEST_CASE("timing: events in arrival order, nav rate and latency") {
+  Scenario s = quiet_scenario();
+  s.nav.latency_s = 0.05;
+  std::int64_t last = 0;
+  std::vector<SimNav> navs;
+  navs.reserve(1000);
+  int scans = 0;
+  Simulator sim(s);
+  auto scan = std::make_unique<SimScan>();
+  SimNav nav{};
+  Simulator::Event kind{};
+  while (sim.next(kind, *scan, nav)) {
+    const std::int64_t t = kind == Simulator::Event::kScan ? scan->t_last_byte_ns : nav.t_arrival_ns;
+    CHECK(t >= last);
+    last = t;
+    if (kind == Simulator::Event::kNav) navs.push_back(nav);
+    else ++scans;
+  }
+  CHECK(scans == sim.scan_count());
+  REQUIRE(navs.size() == 101);  // 2 s at 50 Hz, both ends
+  CHECK(static_cast<std::int64_t>(navs.size()) == sim.nav_count());
+  for (std::size_t i = 0; i < navs.size(); ++i) {
+    CHECK(navs[i].time_boot_ms == 100 + 20 * i);
+    CHECK(navs[i].t_arrival_ns == static_cast<std::int64_t>(navs[i].time_boot_ms) * 1'000'000 + 50'000'000);
+  }
+  CHECK(navs[50].p_ned.x() == Approx(-5.0));  // 1 s after the start, noise-free
+  CHECK(navs[50].v_ned.x() == Approx(5.0));
+  CHECK(navs[50].yaw_rad == Approx(0.0).margin(1e-12));
+}
+
+TEST_CASE("nav: attitude noise and bias, position noise") {
+  Scenario s = quiet_scenario();
+  s.flight.waypoints = {{0.0, 0.0, -3.0}, {100.0, 0.0, -3.0}};  // 20 s, 1001 samples
+  s.nav.attitude_sigma_deg = 0.5;
+  s.nav.attitude_bias_deg = {1.0, -2.0, 0.0};
+  s.nav.position_sigma_m = 0.1;
+  double roll_sum = 0, roll_sum2 = 0, pitch_sum = 0, n_sum2 = 0;
+  int n = 0;
+  Simulator sim(s);
+  run(
+      s, [](const SimScan&) {},
+      [&](const SimNav& nav) {
+        const double roll = nav.roll_rad / kDeg;
+        roll_sum += roll;
+        roll_sum2 += roll * roll;
+        pitch_sum += nav.pitch_rad / kDeg;
+        const double n_err = nav.p_ned.x() - sim.trajectory().position((nav.time_boot_ms - 100) * 1e-3).x();
+        n_sum2 += n_err * n_err;
+        ++n;
+      });
+  REQUIRE(n == 1001);
+  const double roll_mean = roll_sum / n;
+  CHECK(roll_mean == Approx(1.0).margin(0.05));
+  CHECK(std::sqrt(roll_sum2 / n - roll_mean * roll_mean) == Approx(0.5).epsilon(0.1));
+  CHECK(pitch_sum / n == Approx(-2.0).margin(0.05));
+  CHECK(std::sqrt(n_sum2 / n) == Approx(0.1).epsilon(0.1));
+}
+
+TEST_CASE("sim: no heap allocation per event once warm") {
+  Scenario s = quiet_scenario();
+  s.ground.roughness_m = 0.02;
+  s.sensor.dropout = 0.01;
+  slant::sim::ObjectSpec pillar;
+  pillar.center = {5.0, -3.0};
+  s.objects.push_back(pillar);
+  Simulator sim(s);
+  auto scan = std::make_unique<SimScan>();
+  SimNav nav{};
+  Simulator::Event kind{};
+  for (int i = 0; i < 10; ++i) REQUIRE(sim.next(kind, *scan, nav));
+  const long before = g_allocations.load();
+  int events = 0;
+  while (sim.next(kind, *scan, nav)) ++events;
+  const long after = g_allocations.load();
+  CHECK(events > 150);
+  CHECK(after - before == 0);
+}

@@ -1,0 +1,124 @@
+#pragma once
+// A simulated world, flight, sensor and navigation error, as a scenario TOML file
+// describes it (specs/scenario.md). Every member carries the default of the spec.
+#include <array>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace slant::sim {
+
+// Thrown at start-up for a scenario that cannot be flown. what() reads
+// "<file>:<line>:<col>: <key>: <why>" (line and column when the key has a place).
+class ScenarioError : public std::runtime_error {
+ public:
+  ScenarioError(const std::string& file, const std::string& key, const std::string& why,
+                const std::string& where = {});
+  const std::string& file() const { return file_; }
+  const std::string& key() const { return key_; }
+  const std::string& why() const { return why_; }
+
+ private:
+  std::string file_;
+  std::string key_;
+  std::string why_;
+};
+
+struct GroundSpec {
+  double slope_deg = 0.0;      // rising toward slope_dir_deg
+  double slope_dir_deg = 0.0;  // direction of steepest ascent, from north, clockwise
+  double roughness_m = 0.0;    // std of a smooth random height field
+};
+
+enum class TimestampAt { kStep0, kRear };
+
+struct SensorSpec {
+  double rate_hz = 40.0;
+  int first_step = 0;
+  int last_step = 1080;
+  double range_sigma_m = 0.01;
+  double max_range_m = 30.0;
+  double min_range_m = 0.023;
+  double dropout = 0.0;
+  TimestampAt timestamp_at = TimestampAt::kStep0;
+  double clock_drift_ppm = 0.0;
+};
+
+struct MountSpec {
+  double kappa_deg = 12.0;
+  std::array<double, 3> lever_arm_m{0.0, 0.0, 0.0};  // FRD
+  bool upside_down = false;
+};
+
+struct NavSpec {
+  double rate_hz = 50.0;
+  double attitude_sigma_deg = 0.0;
+  std::array<double, 3> attitude_bias_deg{0.0, 0.0, 0.0};  // roll, pitch, yaw
+  double position_sigma_m = 0.0;
+  double latency_s = 0.0;
+};
+
+struct FlightSpec {
+  double speed_mps = 5.0;
+  std::vector<std::array<double, 3>> waypoints{{-40.0, 0.0, -3.0}, {20.0, 0.0, -3.0}};  // n, e, d
+  bool yaw_along_path = true;  // yaw = "path"
+  double yaw_deg = 0.0;        // fixed heading when !yaw_along_path
+  double pitch_deg = 0.0;
+  double roll_deg = 0.0;
+  double sway_deg = 0.0;
+  double sway_period_s = 4.0;
+};
+
+enum class ObjectKind { kBox, kCylinder, kWire };
+
+struct ObjectSpec {
+  ObjectKind kind = ObjectKind::kBox;
+  // box and cylinder
+  std::array<double, 2> center{0.0, -3.0};  // n, e
+  double base_m = 0.0;                      // bottom above the local ground
+  // box
+  std::array<double, 3> size{0.1, 0.1, 6.0};  // own x, own y, height
+  double yaw_deg = 0.0;
+  // cylinder and wire
+  double radius_m = 0.0;
+  // cylinder
+  double height_m = 0.0;
+  // wire
+  std::array<double, 3> from{0.0, 0.0, 0.0};  // n, e, d
+  std::array<double, 3> to{0.0, 0.0, 0.0};
+};
+
+struct GateSpec {
+  bool present = false;
+  std::array<double, 2> left{0.0, -3.0};  // n, e
+  std::array<double, 2> right{0.0, 3.0};
+};
+
+struct Scenario {
+  std::string name = "imav2010-gate";
+  std::uint64_t seed = 1;
+  double duration_s = 0.0;  // 0: until the last waypoint
+  GroundSpec ground;
+  SensorSpec sensor;
+  MountSpec mount;
+  NavSpec nav;
+  FlightSpec flight;
+  std::vector<ObjectSpec> objects;
+  GateSpec gate;
+  std::string file;  // where it was read from ("" when built in code)
+};
+
+// Reads and checks a scenario file; throws ScenarioError (also for an unreadable file).
+Scenario load_scenario(const std::string& path);
+
+// The same for TOML text already in memory; messages name `name_for_messages`.
+Scenario parse_scenario(std::string_view toml_text, const std::string& name_for_messages);
+
+// Checks the values of a scenario built in code (parse_scenario calls it too).
+void validate_scenario(const Scenario& s);
+
+const char* to_string(ObjectKind kind);
+
+}  // namespace slant::sim

@@ -1,0 +1,98 @@
+#pragma once
+// The simulated flight as a sequence of sensor events in arrival order: laser
+// scans (ranges as the UTM-30LX would report them) and navigation datagrams.
+// Deterministic from the scenario's seed; no allocation per event.
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "slant/scan.hpp"
+#include "slant/sim/random.hpp"
+#include "slant/sim/scenario.hpp"
+#include "slant/sim/trajectory.hpp"
+#include "slant/sim/world.hpp"
+
+namespace slant::sim {
+
+struct TruthPose {
+  double n, e, d, roll_deg, pitch_deg, yaw_deg, hag_m;
+};
+
+struct SimScan {
+  std::int64_t t_step0_ns;       // true time of step 0 (simulation clock, ns)
+  std::int64_t t_last_byte_ns;   // when the scan's last byte reaches the host
+  std::uint32_t sensor_time_ms;  // 24-bit sensor timestamp (sensor clock, step 0 or rear centre)
+  // Steps 0..1080 (only first_step..last_step meaningful); values below DMIN are
+  // codes: 1 no object / dropout / beyond max range, 2 too near.
+  std::array<std::uint32_t, slant::kMaxSteps> range_mm;
+  TruthPose truth;  // true pose at the middle of the sweep; hag_m above the ground below
+};
+
+struct SimNav {
+  std::int64_t t_arrival_ns;  // when the datagram arrives (validity time + latency)
+  std::uint32_t time_boot_ms;  // simulation clock at validity, ms
+  double roll_rad, pitch_rad, yaw_rad;  // with the scenario's nav errors (noise, bias)
+  Eigen::Vector3d p_ned, v_ned;
+};
+
+class Simulator {
+ public:
+  // The simulation clock reads this when the flight starts (room for start-up traffic).
+  static constexpr std::int64_t kFlightStartNs = 100'000'000;
+  // The sensor's millisecond counter reads this at simulation time 0.
+  static constexpr std::uint32_t kSensorTimeAtZeroMs = 5000;
+  // From the scan's last step to its last byte at the host (USB transfer, ~3.4 kB).
+  static constexpr std::int64_t kTransferNs = 1'000'000;
+
+  // Throws ScenarioError for a scenario that fails validate_scenario().
+  explicit Simulator(const Scenario& s);
+
+  enum class Event { kScan, kNav };
+  // Next event in arrival-time order; false when the flight is over. Only the output
+  // named by `kind` is written.
+  bool next(Event& kind, SimScan& scan, SimNav& nav);
+
+  const Scenario& scenario() const { return scenario_; }
+  const World& world() const { return world_; }
+  const Trajectory& trajectory() const { return trajectory_; }
+
+  // Totals over the whole flight.
+  std::int64_t scan_count() const { return scan_total_; }
+  std::int64_t nav_count() const { return nav_total_; }
+  // Simulation time at which the flight ends.
+  std::int64_t end_ns() const { return end_ns_; }
+  // One turn of the mirror in true time (the sensor's clock may run off).
+  double turn_period_s() const { return turn_period_s_; }
+  // The 24-bit sensor counter at a simulation time.
+  std::uint32_t sensor_time_at(std::int64_t t_ns) const;
+  // Unit ray of a step in the body frame (FRD), from the mount.
+  const Eigen::Vector3d& ray_body(int step) const {
+    return ray_body_[static_cast<std::size_t>(step)];
+  }
+
+ private:
+  std::int64_t scan_step0_ns(std::int64_t index) const;
+  std::int64_t scan_last_byte_ns(std::int64_t index) const;
+  std::int64_t nav_valid_ns(std::int64_t index) const;
+  std::int64_t nav_arrival_ns(std::int64_t index) const;
+  void make_scan(std::int64_t index, SimScan& out);
+  void make_nav(std::int64_t index, SimNav& out);
+
+  Scenario scenario_;
+  World world_;
+  Trajectory trajectory_;
+  Rng range_rng_;
+  Rng nav_rng_;
+  std::array<Eigen::Vector3d, slant::kMaxSteps> ray_body_;
+  Eigen::Vector3d lever_arm_body_;
+  std::vector<int> active_;  // primitives near the current scan; capacity fixed at start
+  double turn_period_s_ = 0.025;
+  std::int64_t latency_ns_ = 0;
+  std::int64_t end_ns_ = 0;
+  std::int64_t scan_total_ = 0, nav_total_ = 0;
+  std::int64_t next_scan_ = 0, next_nav_ = 0;
+};
+
+}  // namespace slant::sim

@@ -1,0 +1,215 @@
+#include "slant/sim/simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Geometry>
+
+namespace slant::sim {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDegToRad = kPi / 180.0;
+constexpr double kRadToDeg = 180.0 / kPi;
+constexpr std::uint64_t kRangeStream = 1;
+constexpr std::uint64_t kNavStream = 2;
+constexpr int kRearCentreSteps = 180;  // rear centre is 45 deg = 180 steps before step 0
+constexpr std::uint32_t kCounterMask = 0xFFFFFF;
+// Within a sweep the attitude is interpolated (normalised lerp of quaternions)
+// unless it turns by more than this, e.g. at a waypoint where the heading jumps.
+constexpr double kMaxInterpolatedTurn_rad = 0.5 * kDegToRad;
+
+Eigen::Quaterniond attitude_quaternion(double roll, double pitch, double yaw) {
+  return Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+                            Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+                            Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()));
+}
+
+double wrap_pi(double a) {
+  a = std::fmod(a + kPi, 2.0 * kPi);
+  if (a < 0.0) a += 2.0 * kPi;
+  return a - kPi;
+}
+
+std::int64_t floor_div(std::int64_t a, std::int64_t b) {
+  std::int64_t q = a / b;
+  if ((a % b != 0) && ((a < 0) != (b < 0))) --q;
+  return q;
+}
+
+}  // namespace
+
+Simulator::Simulator(const Scenario& s)
+    : scenario_((validate_scenario(s), s)),
+      world_(scenario_),
+      trajectory_(scenario_.flight, scenario_.duration_s),
+      range_rng_(scenario_.seed, kRangeStream),
+      nav_rng_(scenario_.seed, kNavStream) {
+  const SensorSpec& sn = scenario_.sensor;
+  turn_period_s_ = 1.0 / (sn.rate_hz * (1.0 + sn.clock_drift_ppm * 1e-6));
+  latency_ns_ = std::llround(scenario_.nav.latency_s * 1e9);
+  end_ns_ = kFlightStartNs + std::llround(trajectory_.end_s() * 1e9);
+
+  const double kappa = scenario_.mount.kappa_deg * kDegToRad;
+  const double lateral_sign = scenario_.mount.upside_down ? 1.0 : -1.0;
+  for (int k = 0; k < slant::kMaxSteps; ++k) {
+    const double alpha = (k - slant::kFrontStep) * (2.0 * kPi / slant::kStepsPerTurn);
+    ray_body_[static_cast<std::size_t>(k)] =
+        Eigen::Vector3d(std::cos(alpha) * std::cos(kappa), lateral_sign * std::sin(alpha),
+                        std::cos(alpha) * std::sin(kappa));
+  }
+  const auto& arm = scenario_.mount.lever_arm_m;
+  lever_arm_body_ = Eigen::Vector3d(arm[0], arm[1], arm[2]);
+  active_.reserve(world_.primitives().size());
+
+  // Whole sweeps only: a scan counts if its last step is measured before the end.
+  const double sweep_s = (sn.last_step + 1) * turn_period_s_ / slant::kStepsPerTurn;
+  const double usable_s = trajectory_.end_s() - sweep_s;
+  scan_total_ = usable_s < 0.0 ? 0 : static_cast<std::int64_t>(std::floor(usable_s / turn_period_s_)) + 1;
+  while (scan_total_ > 0 &&
+         scan_step0_ns(scan_total_ - 1) + std::llround(sweep_s * 1e9) > end_ns_)
+    --scan_total_;
+  const double nav_period_ms = 1000.0 / scenario_.nav.rate_hz;
+  nav_total_ = static_cast<std::int64_t>(std::floor(trajectory_.end_s() * 1000.0 / nav_period_ms)) + 1;
+  while (nav_total_ > 0 && nav_valid_ns(nav_total_ - 1) > end_ns_) --nav_total_;
+}
+
+std::uint32_t Simulator::sensor_time_at(std::int64_t t_ns) const {
+  const std::int64_t drift_ns =
+      std::llround(static_cast<double>(t_ns) * scenario_.sensor.clock_drift_ppm * 1e-6);
+  const std::int64_t ms = kSensorTimeAtZeroMs + floor_div(t_ns + drift_ns, 1'000'000);
+  return static_cast<std::uint32_t>(ms) & kCounterMask;
+}
+
+std::int64_t Simulator::scan_step0_ns(std::int64_t index) const {
+  return kFlightStartNs + std::llround(static_cast<double>(index) * turn_period_s_ * 1e9);
+}
+
+std::int64_t Simulator::scan_last_byte_ns(std::int64_t index) const {
+  const double sweep_s =
+      (scenario_.sensor.last_step + 1) * turn_period_s_ / slant::kStepsPerTurn;
+  return scan_step0_ns(index) + std::llround(sweep_s * 1e9) + kTransferNs;
+}
+
+std::int64_t Simulator::nav_valid_ns(std::int64_t index) const {
+  // Whole milliseconds, so that time_boot_ms states the validity time exactly.
+  const std::int64_t ms = std::llround(static_cast<double>(index) * 1000.0 / scenario_.nav.rate_hz);
+  return kFlightStartNs + ms * 1'000'000;
+}
+
+std::int64_t Simulator::nav_arrival_ns(std::int64_t index) const {
+  return nav_valid_ns(index) + latency_ns_;
+}
+
+bool Simulator::next(Event& kind, SimScan& scan, SimNav& nav) {
+  const bool scan_left = next_scan_ < scan_total_;
+  const bool nav_left = next_nav_ < nav_total_;
+  if (!scan_left && !nav_left) return false;
+  if (scan_left && (!nav_left || scan_last_byte_ns(next_scan_) < nav_arrival_ns(next_nav_))) {
+    kind = Event::kScan;
+    make_scan(next_scan_++, scan);
+  } else {
+    kind = Event::kNav;
+    make_nav(next_nav_++, nav);
+  }
+  return true;
+}
+
+void Simulator::make_scan(std::int64_t index, SimScan& out) {
+  const SensorSpec& sn = scenario_.sensor;
+  const std::int64_t t0_ns = scan_step0_ns(index);
+  out.t_step0_ns = t0_ns;
+  out.t_last_byte_ns = scan_last_byte_ns(index);
+  std::int64_t t_ref_ns = t0_ns;
+  if (sn.timestamp_at == TimestampAt::kRear)
+    t_ref_ns -= std::llround(kRearCentreSteps * turn_period_s_ / slant::kStepsPerTurn * 1e9);
+  out.sensor_time_ms = sensor_time_at(t_ref_ns);
+
+  const double t0_s = static_cast<double>(t0_ns - kFlightStartNs) * 1e-9;
+  const double step_s = turn_period_s_ / slant::kStepsPerTurn;
+  auto step_time = [&](int step) { return t0_s + step * step_s; };
+
+  // Truth at the middle of the measured steps.
+  const TruePose mid = trajectory_.at(step_time((sn.first_step + sn.last_step) / 2));
+  out.truth = TruthPose{mid.p_ned.x(),
+                        mid.p_ned.y(),
+                        mid.p_ned.z(),
+                        mid.roll_rad * kRadToDeg,
+                        mid.pitch_rad * kRadToDeg,
+                        mid.yaw_rad * kRadToDeg,
+                        world_.height_above_ground_m(mid.p_ned)};
+
+  // Only objects that can be reached during this sweep take part.
+  const double sweep_m = scenario_.flight.speed_mps * (sn.last_step + 1) * step_s;
+  const double t_max_m = sn.max_range_m + 4.0 * sn.range_sigma_m + 0.01;
+  world_.select_near(mid.p_ned, t_max_m + sweep_m + lever_arm_body_.norm() + 0.5, active_);
+  const int* active = active_.data();
+  const int active_count = static_cast<int>(active_.size());
+
+  double r0, p0, y0, r1, p1, y1;
+  trajectory_.attitude(step_time(sn.first_step), r0, p0, y0);
+  trajectory_.attitude(step_time(sn.last_step), r1, p1, y1);
+  const Eigen::Quaterniond q_first = attitude_quaternion(r0, p0, y0);
+  Eigen::Quaterniond q_last = attitude_quaternion(r1, p1, y1);
+  if (q_first.dot(q_last) < 0.0) q_last.coeffs() = -q_last.coeffs();
+  const bool interpolate = q_first.angularDistance(q_last) <= kMaxInterpolatedTurn_rad;
+  const double span = std::max(1, sn.last_step - sn.first_step);
+
+  const double min_range_mm = sn.min_range_m * 1000.0;
+  const double max_range_mm = sn.max_range_m * 1000.0;
+  const std::uint32_t no_object = static_cast<std::uint32_t>(slant::RangeCode::kNoObject);
+  const std::uint32_t too_near = static_cast<std::uint32_t>(slant::RangeCode::kTooNear);
+  std::fill(out.range_mm.begin(), out.range_mm.end(), no_object);
+
+  for (int k = sn.first_step; k <= sn.last_step; ++k) {
+    const double t_s = step_time(k);
+    Eigen::Quaterniond q;
+    if (interpolate) {
+      const double w = (k - sn.first_step) / span;
+      q.coeffs() = (1.0 - w) * q_first.coeffs() + w * q_last.coeffs();
+      q.normalize();
+    } else {
+      double r, p, y;
+      trajectory_.attitude(t_s, r, p, y);
+      q = attitude_quaternion(r, p, y);
+    }
+    const Eigen::Matrix3d R_ned_body = q.toRotationMatrix();
+    const Eigen::Vector3d origin = trajectory_.position(t_s) + R_ned_body * lever_arm_body_;
+    const Eigen::Vector3d dir = R_ned_body * ray_body_[static_cast<std::size_t>(k)];
+    const double dist_m = world_.cast(origin, dir, t_max_m, active, active_count);
+    std::uint32_t value = no_object;
+    if (dist_m != kNoHit) {
+      const bool dropped = sn.dropout > 0.0 && range_rng_.uniform() < sn.dropout;
+      const double noisy_mm = (dist_m + sn.range_sigma_m * range_rng_.normal()) * 1000.0;
+      const double mm = std::nearbyint(noisy_mm);
+      if (dropped || mm > max_range_mm) value = no_object;
+      else if (mm < min_range_mm || mm <= 5.0) value = too_near;  // 1..5 are codes
+      else value = static_cast<std::uint32_t>(mm);
+    }
+    out.range_mm[static_cast<std::size_t>(k)] = value;
+  }
+}
+
+void Simulator::make_nav(std::int64_t index, SimNav& out) {
+  const NavSpec& n = scenario_.nav;
+  const std::int64_t t_valid_ns = nav_valid_ns(index);
+  out.t_arrival_ns = t_valid_ns + latency_ns_;
+  out.time_boot_ms = static_cast<std::uint32_t>(t_valid_ns / 1'000'000);
+  const TruePose pose =
+      trajectory_.at(static_cast<double>(t_valid_ns - kFlightStartNs) * 1e-9);
+  // Always six draws, so the stream stays aligned whatever the sigmas are.
+  const double att_sigma = n.attitude_sigma_deg * kDegToRad;
+  const double roll_noise = att_sigma * nav_rng_.normal();
+  const double pitch_noise = att_sigma * nav_rng_.normal();
+  const double yaw_noise = att_sigma * nav_rng_.normal();
+  Eigen::Vector3d p_noise;
+  for (int i = 0; i < 3; ++i) p_noise[i] = n.position_sigma_m * nav_rng_.normal();
+  out.roll_rad = pose.roll_rad + roll_noise + n.attitude_bias_deg[0] * kDegToRad;
+  out.pitch_rad = pose.pitch_rad + pitch_noise + n.attitude_bias_deg[1] * kDegToRad;
+  out.yaw_rad = wrap_pi(pose.yaw_rad + yaw_noise + n.attitude_bias_deg[2] * kDegToRad);
+  out.p_ned = pose.p_ned + p_noise;
+  out.v_ned = pose.v_ned;
+}
+
+}  // namespace slant::sim

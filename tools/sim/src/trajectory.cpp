@@ -1,0 +1,95 @@
+#include "slant/sim/trajectory.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace slant::sim {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDegToRad = kPi / 180.0;
+}  // namespace
+
+Trajectory::Trajectory(const FlightSpec& f, double duration_s)
+    : speed_mps_(f.speed_mps),
+      roll_trim_rad_(f.roll_deg * kDegToRad),
+      pitch_trim_rad_(f.pitch_deg * kDegToRad),
+      sway_rad_(f.sway_deg * kDegToRad),
+      sway_period_s_(f.sway_period_s) {
+  double t = 0.0;
+  for (std::size_t i = 1; i < f.waypoints.size(); ++i) {
+    const Eigen::Vector3d a(f.waypoints[i - 1][0], f.waypoints[i - 1][1], f.waypoints[i - 1][2]);
+    const Eigen::Vector3d b(f.waypoints[i][0], f.waypoints[i][1], f.waypoints[i][2]);
+    const double length_m = (b - a).norm();
+    if (length_m <= 0.0) continue;  // a repeated waypoint adds nothing
+    Leg leg;
+    leg.start = a;
+    leg.dir = (b - a) / length_m;
+    leg.t_begin_s = t;
+    leg.duration_s = length_m / speed_mps_;
+    t += leg.duration_s;
+    legs_.push_back(leg);
+  }
+  end_point_ = Eigen::Vector3d(f.waypoints.back()[0], f.waypoints.back()[1], f.waypoints.back()[2]);
+  // Yaw along the leg; a vertical leg keeps the heading of the leg before it (or after it).
+  double last_yaw = f.yaw_along_path ? std::numeric_limits<double>::quiet_NaN() : f.yaw_deg * kDegToRad;
+  for (Leg& leg : legs_) {
+    if (!f.yaw_along_path) {
+      leg.yaw_rad = last_yaw;
+    } else if (std::hypot(leg.dir.x(), leg.dir.y()) > 1e-9) {
+      leg.yaw_rad = std::atan2(leg.dir.y(), leg.dir.x());
+      last_yaw = leg.yaw_rad;
+    } else {
+      leg.yaw_rad = last_yaw;
+    }
+  }
+  // Fill the vertical legs before the first horizontal one.
+  double next_yaw = 0.0;
+  for (auto it = legs_.rbegin(); it != legs_.rend(); ++it) {
+    if (std::isnan(it->yaw_rad)) it->yaw_rad = next_yaw;
+    else next_yaw = it->yaw_rad;
+  }
+  path_time_s_ = t;
+  end_s_ = duration_s > 0.0 ? duration_s : path_time_s_;
+}
+
+int Trajectory::leg_at(double t_s) const {
+  // Few legs: a linear search is cheaper than anything clever.
+  const int n = static_cast<int>(legs_.size());
+  for (int i = 0; i < n; ++i) {
+    const Leg& leg = legs_[static_cast<std::size_t>(i)];
+    if (t_s < leg.t_begin_s + leg.duration_s) return i;
+  }
+  return n;  // hovering at the end
+}
+
+Eigen::Vector3d Trajectory::position(double t_s) const {
+  t_s = std::clamp(t_s, 0.0, end_s_);
+  const int i = leg_at(t_s);
+  if (i >= static_cast<int>(legs_.size())) return end_point_;
+  const Leg& leg = legs_[static_cast<std::size_t>(i)];
+  return leg.start + (t_s - leg.t_begin_s) * speed_mps_ * leg.dir;
+}
+
+void Trajectory::attitude(double t_s, double& roll_rad, double& pitch_rad, double& yaw_rad) const {
+  t_s = std::clamp(t_s, 0.0, end_s_);
+  const int i = std::min(leg_at(t_s), static_cast<int>(legs_.size()) - 1);
+  yaw_rad = legs_[static_cast<std::size_t>(i)].yaw_rad;
+  const double phase = 2.0 * kPi * t_s / sway_period_s_;
+  roll_rad = roll_trim_rad_ + sway_rad_ * std::sin(phase);
+  pitch_rad = pitch_trim_rad_ + sway_rad_ * std::cos(phase);
+}
+
+TruePose Trajectory::at(double t_s) const {
+  TruePose pose;
+  pose.p_ned = position(t_s);
+  const double t = std::clamp(t_s, 0.0, end_s_);
+  const int i = leg_at(t);
+  if (i < static_cast<int>(legs_.size()))
+    pose.v_ned = speed_mps_ * legs_[static_cast<std::size_t>(i)].dir;
+  attitude(t, pose.roll_rad, pose.pitch_rad, pose.yaw_rad);
+  return pose;
+}
+
+}  // namespace slant::sim

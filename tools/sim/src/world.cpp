@@ -1,0 +1,277 @@
+#include "slant/sim/world.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "slant/sim/random.hpp"
+
+namespace slant::sim {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDegToRad = kPi / 180.0;
+constexpr std::uint64_t kTerrainStream = 3;
+constexpr double kMinMarchStep_m = 0.02;  // thinner crests than this may be stepped over
+constexpr int kMaxMarchSteps = 4000;
+constexpr int kBisections = 40;
+
+// Clips [t_min, t_max] to where o + t*u lies within [lo, hi] on one axis.
+bool clip_slab(double o, double u, double lo, double hi, double& t_min, double& t_max) {
+  if (std::abs(u) < 1e-15) return o >= lo && o <= hi;
+  double t0 = (lo - o) / u;
+  double t1 = (hi - o) / u;
+  if (t0 > t1) std::swap(t0, t1);
+  t_min = std::max(t_min, t0);
+  t_max = std::min(t_max, t1);
+  return t_min <= t_max;
+}
+
+// First t >= 0 on the sphere, or kNoHit.
+double intersect_sphere(const Eigen::Vector3d& c, double r, const Eigen::Vector3d& o,
+                        const Eigen::Vector3d& u) {
+  const Eigen::Vector3d w = o - c;
+  const double b = w.dot(u);
+  const double cc = w.squaredNorm() - r * r;
+  if (cc <= 0.0) return 0.0;  // inside
+  const double disc = b * b - cc;
+  if (disc < 0.0) return kNoHit;
+  const double t = -b - std::sqrt(disc);
+  return t >= 0.0 ? t : kNoHit;
+}
+
+}  // namespace
+
+Ground::Ground(const GroundSpec& spec, std::uint64_t seed) {
+  const double slope = std::tan(spec.slope_deg * kDegToRad);
+  grad_n_ = slope * std::cos(spec.slope_dir_deg * kDegToRad);
+  grad_e_ = slope * std::sin(spec.slope_dir_deg * kDegToRad);
+  if (spec.roughness_m > 0.0) {
+    Rng rng(seed, kTerrainStream);
+    wave_count_ = kWaves;
+    // A sum of K sinusoids of amplitude a has variance K a^2 / 2.
+    const double amplitude = spec.roughness_m * std::sqrt(2.0 / kWaves);
+    for (Wave& w : waves_) {
+      const double wavelength_m = 1.5 + 2.5 * rng.uniform();
+      const double heading = 2.0 * kPi * rng.uniform();
+      const double k = 2.0 * kPi / wavelength_m;
+      w.k_n = k * std::cos(heading);
+      w.k_e = k * std::sin(heading);
+      w.amplitude_m = amplitude;
+      w.phase = 2.0 * kPi * rng.uniform();
+      bound_m_ += amplitude;
+      slope_bound_ += amplitude * k;
+    }
+  }
+}
+
+double Ground::roughness_m(double n, double e) const {
+  double h = 0.0;
+  for (int i = 0; i < wave_count_; ++i) {
+    const Wave& w = waves_[static_cast<std::size_t>(i)];
+    h += w.amplitude_m * std::sin(w.k_n * n + w.k_e * e + w.phase);
+  }
+  return h;
+}
+
+double Ground::lowest_height_m(double n, double e, double radius_m) const {
+  return plane_height_m(n, e) - std::hypot(grad_n_, grad_e_) * radius_m - bound_m_;
+}
+
+double Ground::intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max) const {
+  // Height above the plane along the ray: a_plane(t) = a0 - rate * t.
+  const double a0 = -o.z() - plane_height_m(o.x(), o.y());
+  const double rate = u.z() + grad_n_ * u.x() + grad_e_ * u.y();
+  if (wave_count_ == 0) {
+    if (a0 <= 0.0) return 0.0;
+    if (rate <= 0.0) return kNoHit;
+    const double t = a0 / rate;
+    return t <= t_max ? t : kNoHit;
+  }
+  auto above = [&](double t) {
+    return -(o.z() + t * u.z()) - height_m(o.x() + t * u.x(), o.y() + t * u.y());
+  };
+  double f = above(0.0);
+  if (f <= 0.0) return 0.0;
+  // Only where the plane is within the field's bound can the ray meet the ground.
+  double t_lo = 0.0;
+  double t_hi = t_max;
+  if (rate > 0.0) {
+    t_lo = std::max(0.0, (a0 - bound_m_) / rate);
+    t_hi = std::min(t_max, (a0 + bound_m_) / rate);
+  } else if (a0 > bound_m_) {
+    return kNoHit;
+  }
+  if (t_lo > t_hi) return kNoHit;
+  // March with steps the height cannot change sign within (Lipschitz bound), then bisect.
+  const double max_change = std::abs(rate) + slope_bound_ * std::hypot(u.x(), u.y()) + 1e-12;
+  double t = t_lo;
+  f = above(t);
+  if (f <= 0.0) return t;
+  for (int i = 0; i < kMaxMarchSteps && t < t_hi; ++i) {
+    const double t_next = std::min(t_hi, t + std::max(f / max_change, kMinMarchStep_m));
+    const double f_next = above(t_next);
+    if (f_next <= 0.0) {
+      double lo = t, hi = t_next;
+      for (int j = 0; j < kBisections; ++j) {
+        const double mid = 0.5 * (lo + hi);
+        (above(mid) > 0.0 ? lo : hi) = mid;
+      }
+      return hi;
+    }
+    t = t_next;
+    f = f_next;
+  }
+  return kNoHit;
+}
+
+double intersect_box(const Primitive& p, const Eigen::Vector3d& o, const Eigen::Vector3d& u) {
+  const double dn = o.x() - p.center_n, de = o.y() - p.center_e;
+  const double ox = dn * p.cos_yaw + de * p.sin_yaw;
+  const double oy = -dn * p.sin_yaw + de * p.cos_yaw;
+  const double ux = u.x() * p.cos_yaw + u.y() * p.sin_yaw;
+  const double uy = -u.x() * p.sin_yaw + u.y() * p.cos_yaw;
+  double t_min = -kNoHit, t_max = kNoHit;
+  if (!clip_slab(ox, ux, -p.half_x, p.half_x, t_min, t_max)) return kNoHit;
+  if (!clip_slab(oy, uy, -p.half_y, p.half_y, t_min, t_max)) return kNoHit;
+  if (!clip_slab(o.z(), u.z(), p.d_top, p.d_bottom, t_min, t_max)) return kNoHit;
+  if (t_max < 0.0) return kNoHit;
+  return std::max(t_min, 0.0);
+}
+
+double intersect_cylinder(const Primitive& p, const Eigen::Vector3d& o, const Eigen::Vector3d& u) {
+  const double dn = o.x() - p.center_n, de = o.y() - p.center_e;
+  const double a = u.x() * u.x() + u.y() * u.y();
+  const double b = 2.0 * (dn * u.x() + de * u.y());
+  const double c = dn * dn + de * de - p.radius * p.radius;
+  double t_min = -kNoHit, t_max = kNoHit;
+  if (a < 1e-15) {
+    if (c > 0.0) return kNoHit;  // vertical ray outside the disc
+  } else {
+    const double disc = b * b - 4.0 * a * c;
+    if (disc < 0.0) return kNoHit;
+    const double s = std::sqrt(disc);
+    t_min = (-b - s) / (2.0 * a);
+    t_max = (-b + s) / (2.0 * a);
+  }
+  if (!clip_slab(o.z(), u.z(), p.d_top, p.d_bottom, t_min, t_max)) return kNoHit;
+  if (t_max < 0.0) return kNoHit;
+  return std::max(t_min, 0.0);
+}
+
+double intersect_capsule(const Primitive& p, const Eigen::Vector3d& o, const Eigen::Vector3d& u) {
+  // Union of the side of the finite cylinder and the two end spheres: first entry
+  // into the union is the first entry into any of them.
+  double best = std::min(intersect_sphere(p.a, p.radius, o, u),
+                         intersect_sphere(p.a + p.length * p.axis, p.radius, o, u));
+  const Eigen::Vector3d w = o - p.a;
+  const double w_along = w.dot(p.axis);
+  const double u_along = u.dot(p.axis);
+  const Eigen::Vector3d w_perp = w - w_along * p.axis;
+  const Eigen::Vector3d u_perp = u - u_along * p.axis;
+  const double a = u_perp.squaredNorm();
+  const double b = 2.0 * w_perp.dot(u_perp);
+  const double c = w_perp.squaredNorm() - p.radius * p.radius;
+  if (c <= 0.0 && w_along >= 0.0 && w_along <= p.length) return 0.0;  // inside
+  if (a > 1e-15) {
+    const double disc = b * b - 4.0 * a * c;
+    if (disc >= 0.0) {
+      const double t = (-b - std::sqrt(disc)) / (2.0 * a);
+      const double s = w_along + t * u_along;
+      if (t >= 0.0 && s >= 0.0 && s <= p.length) best = std::min(best, t);
+    }
+  }
+  return best;
+}
+
+World::World(const Scenario& s) : ground_(s.ground, s.seed) {
+  primitives_.reserve(s.objects.size());
+  for (const ObjectSpec& o : s.objects) {
+    Primitive p;
+    p.kind = o.kind;
+    if (o.kind == ObjectKind::kWire) {
+      p.a = Eigen::Vector3d(o.from[0], o.from[1], o.from[2]);
+      const Eigen::Vector3d b(o.to[0], o.to[1], o.to[2]);
+      p.length = (b - p.a).norm();
+      p.axis = (b - p.a) / p.length;
+      p.radius = o.radius_m;
+      p.sphere_center = 0.5 * (p.a + b);
+      p.sphere_radius = 0.5 * p.length + p.radius;
+    } else {
+      p.center_n = o.center[0];
+      p.center_e = o.center[1];
+      double footprint_radius_m = 0.0;
+      double height_m = 0.0;
+      if (o.kind == ObjectKind::kBox) {
+        p.cos_yaw = std::cos(o.yaw_deg * kDegToRad);
+        p.sin_yaw = std::sin(o.yaw_deg * kDegToRad);
+        p.half_x = 0.5 * o.size[0];
+        p.half_y = 0.5 * o.size[1];
+        footprint_radius_m = std::hypot(p.half_x, p.half_y);
+        height_m = o.size[2];
+      } else {
+        p.radius = o.radius_m;
+        footprint_radius_m = o.radius_m;
+        height_m = o.height_m;
+      }
+      // Stands on the ground (scenario.md): top = ground at the centre + base + height;
+      // with base 0 the bottom reaches down to the lowest ground under the footprint.
+      const double ground_m = ground_.height_m(p.center_n, p.center_e);
+      const double bottom_m =
+          o.base_m > 0.0 ? ground_m + o.base_m
+                         : std::min(ground_m,
+                                    ground_.lowest_height_m(p.center_n, p.center_e,
+                                                            footprint_radius_m));
+      p.d_top = -(ground_m + o.base_m + height_m);
+      p.d_bottom = -bottom_m;
+      const double half_h = 0.5 * (p.d_bottom - p.d_top);
+      p.sphere_center = Eigen::Vector3d(p.center_n, p.center_e, 0.5 * (p.d_top + p.d_bottom));
+      p.sphere_radius = std::hypot(footprint_radius_m, half_h);
+    }
+    primitives_.push_back(p);
+  }
+  all_.resize(primitives_.size());
+  for (std::size_t i = 0; i < all_.size(); ++i) all_[i] = static_cast<int>(i);
+}
+
+void World::select_near(const Eigen::Vector3d& point, double radius_m,
+                        std::vector<int>& out) const {
+  out.clear();
+  for (std::size_t i = 0; i < primitives_.size(); ++i) {
+    const Primitive& p = primitives_[i];
+    const double reach = radius_m + p.sphere_radius;
+    if ((p.sphere_center - point).squaredNorm() <= reach * reach) out.push_back(static_cast<int>(i));
+  }
+}
+
+double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max,
+                   const int* active, int active_count) const {
+  double best = ground_.intersect(o, u, t_max);
+  double limit = std::min(best, t_max);
+  for (int i = 0; i < active_count; ++i) {
+    const Primitive& p = primitives_[static_cast<std::size_t>(active[i])];
+    // Broad phase: the ray must pass the bounding sphere, and not beyond the best hit.
+    const Eigen::Vector3d w = p.sphere_center - o;
+    const double along = w.dot(u);
+    const double r = p.sphere_radius;
+    if (along + r < 0.0 || along - r > limit) continue;
+    if (w.squaredNorm() - along * along > r * r) continue;
+    double t = kNoHit;
+    switch (p.kind) {
+      case ObjectKind::kBox: t = intersect_box(p, o, u); break;
+      case ObjectKind::kCylinder: t = intersect_cylinder(p, o, u); break;
+      case ObjectKind::kWire: t = intersect_capsule(p, o, u); break;
+    }
+    if (t <= limit) {
+      best = t;
+      limit = t;
+    }
+  }
+  return best <= t_max ? best : kNoHit;
+}
+
+double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max) const {
+  return cast(o, u, t_max, all_.data(), static_cast<int>(all_.size()));
+}
+
+}  // namespace slant::sim
