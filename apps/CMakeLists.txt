@@ -4,3 +4,6 @@
 add_library(slant_cli INTERFACE)
 target_include_directories(slant_cli INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_link_libraries(slant_cli INTERFACE CLI11::CLI11)
+
+add_subdirectory(onboard)
+add_subdirectory(replay)

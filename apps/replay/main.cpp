@@ -1,0 +1,256 @@
+// slant-replay: the onboard parsers and pipeline over a recording (cli.md).
+#include <chrono>
+#include <cinttypes>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <thread>
+
+#include "onboard_chain.hpp"
+#include "slant/cli_parse.hpp"
+#include "slant/config_file.hpp"
+#include "slant/slog/reader.hpp"
+
+namespace {
+
+using slant::ScanResult;
+
+// The classified cloud, streamed: the vertex count is patched in at the end.
+class PlyWriter {
+ public:
+  bool open(const std::string& path) {
+    f_ = std::fopen(path.c_str(), "wb");
+    if (!f_) return false;
+    std::fprintf(f_, "ply\nformat ascii 1.0\ncomment slant classified points: ground green, obstacle red\n");
+    count_pos_ = std::ftell(f_);
+    std::fprintf(f_, "element vertex %012" PRIu64 "\n", std::uint64_t{0});
+    std::fprintf(f_, "property float x\nproperty float y\nproperty float z\n"
+                     "property uchar red\nproperty uchar green\nproperty uchar blue\n"
+                     "property uchar obstacle\nend_header\n");
+    return true;
+  }
+  void add(const ScanResult& r) {
+    if (!f_) return;
+    for (int i = 0; i < r.n_points; ++i) {
+      const slant::ClassifiedPoint& p = r.points[static_cast<std::size_t>(i)];
+      if (p.cls == slant::PointClass::kUnclassified) continue;
+      const bool obstacle = p.cls == slant::PointClass::kObstacle;
+      // x = north, y = east, z = up, so viewers show the scene the right way up.
+      std::fprintf(f_, "%.3f %.3f %.3f %d %d %d %d\n", p.p_ned.x(), p.p_ned.y(), -p.p_ned.z(),
+                   obstacle ? 220 : 40, obstacle ? 40 : 170, 40, obstacle ? 1 : 0);
+      ++count_;
+    }
+  }
+  bool close() {
+    if (!f_) return true;
+    std::fseek(f_, count_pos_, SEEK_SET);
+    std::fprintf(f_, "element vertex %012" PRIu64 "\n", count_);
+    const bool ok = std::fclose(f_) == 0;
+    f_ = nullptr;
+    return ok;
+  }
+
+ private:
+  std::FILE* f_ = nullptr;
+  long count_pos_ = 0;
+  std::uint64_t count_ = 0;
+};
+
+void write_vec(std::FILE* f, const Eigen::Vector3d& v) {
+  std::fprintf(f, "[%.4f, %.4f, %.4f]", v.x(), v.y(), v.z());
+}
+
+bool write_final(const std::string& path, const slant::OnboardChain& chain) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) return false;
+  const slant::BoxMerger& boxes = chain.pipeline().boxes();
+  std::fprintf(f, "{\n  \"boxes\": [");
+  for (int i = 0; i < boxes.size(); ++i) {
+    const slant::Box& b = boxes[i];
+    std::fprintf(f, "%s\n    {\"id\": %u, \"min\": ", i ? "," : "", b.id);
+    write_vec(f, b.min_ned);
+    std::fprintf(f, ", \"max\": ");
+    write_vec(f, b.max_ned);
+    std::fprintf(f, ", \"centroid\": ");
+    write_vec(f, b.centroid());
+    std::fprintf(f, ", \"hits\": %d}", b.hits);
+  }
+  std::fprintf(f, "%s],\n  \"gate\": ", boxes.size() ? "\n  " : "");
+  const slant::Gate& g = chain.pipeline().result().gate;
+  if (g.found) {
+    std::fprintf(f, "{\"left\": ");
+    write_vec(f, g.best.left_ned);
+    std::fprintf(f, ", \"right\": ");
+    write_vec(f, g.best.right_ned);
+    std::fprintf(f, ", \"center\": ");
+    write_vec(f, g.center_ned);
+    std::fprintf(f, ", \"width_m\": %.4f, \"hits\": %d, \"passage\": [%.4f, %.4f]}", g.width_m, g.best.hits,
+                 g.passage_ne.x(), g.passage_ne.y());
+  } else {
+    std::fprintf(f, "null");
+  }
+  std::fprintf(f, ",\n  \"scans\": %" PRIu64 ",\n  \"scans_rejected\": %" PRIu64 "\n}\n",
+               chain.counters().scans_processed, chain.parser().counters().scans_rejected);
+  return std::fclose(f) == 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"slant-replay: runs the onboard parsers and pipeline over a .slog recording"};
+  std::string log_path, config_path, csv_path, final_path, ply_path;
+  bool realtime = false;
+  app.add_option("log", log_path, "recording (.slog)")->required();
+  app.add_option("--config", config_path, "configuration file (TOML); the recording's [mount] is used unless it sets one");
+  app.add_option("--csv", csv_path, "one row per processed scan");
+  app.add_option("--final", final_path, "state at the end (JSON)");
+  app.add_option("--ply", ply_path, "classified point cloud (PLY)");
+  app.add_flag("--realtime", realtime, "replay at the recorded pace");
+  if (const auto rc = slant::parse_command_line(app, argc, argv)) return *rc;
+
+  slant::slog::Reader reader;
+  const slant::slog::OpenStatus opened = reader.open(log_path);
+  if (!opened.ok) {
+    std::fprintf(stderr, "slant-replay: %s\n", opened.message.c_str());
+    return 1;
+  }
+  slant::Config config;
+  try {
+    slant::apply_recording_meta(reader.meta(), log_path, config.pipeline.mount);
+    if (!config_path.empty()) {
+      const slant::Config file = slant::load_config(config_path);
+      const slant::Mount recorded = config.pipeline.mount;
+      config = file;
+      // The recording knows how the scanner was mounted; a file overrides it
+      // only where it says so.
+      slant::Config defaults;
+      if (file.pipeline.mount.kappa_rad == defaults.pipeline.mount.kappa_rad &&
+          file.pipeline.mount.roll_rad == defaults.pipeline.mount.roll_rad &&
+          file.pipeline.mount.lever_arm_body == defaults.pipeline.mount.lever_arm_body &&
+          file.pipeline.mount.upside_down == defaults.pipeline.mount.upside_down) {
+        config.pipeline.mount = recorded;
+      }
+    }
+  } catch (const slant::ConfigError& e) {
+    std::fprintf(stderr, "slant-replay: %s\n", e.what());
+    return 1;
+  }
+
+  std::FILE* csv = nullptr;
+  if (!csv_path.empty()) {
+    csv = std::fopen(csv_path.c_str(), "wb");
+    if (!csv) {
+      std::fprintf(stderr, "slant-replay: %s: cannot create the CSV file\n", csv_path.c_str());
+      return 1;
+    }
+    std::fprintf(csv, "t_s,scan,height_m,height_valid,ground_points,obstacle_points,boxes,gate_found,gate_n,gate_e,"
+                      "gate_width_m,gate_hits,height_status,gate_candidates,gate_left_n,gate_left_e,gate_right_n,"
+                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d\n");
+  }
+  PlyWriter ply;
+  if (!ply_path.empty() && !ply.open(ply_path)) {
+    std::fprintf(stderr, "slant-replay: %s: cannot create the PLY file\n", ply_path.c_str());
+    return 1;
+  }
+
+  std::uint64_t valid_heights = 0;
+  double first_gate_t = -1.0;
+  std::uint64_t scan_errors_reported = 0;
+  slant::OnboardChain chain(
+      config,
+      [&](const ScanResult& r, const slant::Scan&, std::int64_t t_arrival_ns) {
+        const double t_s = static_cast<double>(t_arrival_ns) * 1e-9;
+        if (r.height.valid()) ++valid_heights;
+        if (r.gate.found && first_gate_t < 0) first_gate_t = t_s;
+        if (csv) {
+          std::fprintf(csv, "%.6f,%" PRId64 ",", t_s, r.scan_index - 1);
+          if (r.height.valid()) std::fprintf(csv, "%.4f", r.height.height_m);
+          std::fprintf(csv, ",%d,%d,%d,%d,%d,", r.height.valid() ? 1 : 0, r.ground_points, r.obstacle_points,
+                       chain.pipeline().boxes().size(), r.gate.found ? 1 : 0);
+          if (r.gate.found) {
+            std::fprintf(csv, "%.4f,%.4f,%.4f,%d", r.gate.center_ned.x(), r.gate.center_ned.y(), r.gate.width_m,
+                         r.gate.best.hits);
+          } else {
+            std::fprintf(csv, ",,,");
+          }
+          std::fprintf(csv, ",%s,%d,", slant::to_string(r.height.status), r.gate.candidates);
+          if (r.gate.found) {
+            std::fprintf(csv, "%.4f,%.4f,%.4f,%.4f", r.gate.best.left_ned.x(), r.gate.best.left_ned.y(),
+                         r.gate.best.right_ned.x(), r.gate.best.right_ned.y());
+          } else {
+            std::fprintf(csv, ",,,");
+          }
+          std::fprintf(csv, ",");
+          if (r.height.valid()) std::fprintf(csv, "%.4f", r.height.scan_median_m);
+          if (r.pose_status == slant::PoseStatus::kOk) {
+            std::fprintf(csv, ",%.4f,%.4f,%.4f\n", r.pose.p_ned.x(), r.pose.p_ned.y(), r.pose.p_ned.z());
+          } else {
+            std::fprintf(csv, ",,,\n");
+          }
+        }
+        ply.add(r);
+      },
+      [&](const slant::hokuyo::ScipError& e) {
+        if (!e.rejected) return;
+        if (++scan_errors_reported <= 20) {
+          std::fprintf(stderr, "slant-replay: %s: scanner stream byte %" PRIu64 ": %s reply rejected: %.*s\n",
+                       log_path.c_str(), e.offset, std::string(slant::hokuyo::command_name(e.command)).c_str(),
+                       static_cast<int>(slant::hokuyo::reason_name(e.reason).size()),
+                       slant::hokuyo::reason_name(e.reason).data());
+        }
+      });
+
+  slant::slog::Record rec;
+  const auto wall_start = std::chrono::steady_clock::now();
+  std::int64_t first_t = INT64_MIN;
+  std::size_t damage_reported = 0;
+  while (reader.next(rec)) {
+    for (; damage_reported < reader.damage().size(); ++damage_reported) {
+      std::fprintf(stderr, "slant-replay: %s\n", slant::slog::describe(reader.damage()[damage_reported], log_path).c_str());
+    }
+    if (realtime) {
+      if (first_t == INT64_MIN) first_t = rec.t_ns;
+      std::this_thread::sleep_until(wall_start + std::chrono::nanoseconds(rec.t_ns - first_t));
+    }
+    switch (rec.channel) {
+      case slant::slog::Channel::kScannerRx:
+        chain.scanner_bytes(rec.payload.data(), rec.payload.size(), rec.t_ns);
+        break;
+      case slant::slog::Channel::kNavRx:
+        chain.nav_datagram(rec.payload.data(), rec.payload.size(), rec.t_ns);
+        break;
+      default:
+        break;
+    }
+  }
+  for (; damage_reported < reader.damage().size(); ++damage_reported) {
+    std::fprintf(stderr, "slant-replay: %s\n", slant::slog::describe(reader.damage()[damage_reported], log_path).c_str());
+  }
+
+  bool ok = true;
+  if (csv && std::fclose(csv) != 0) ok = false;
+  if (!ply.close()) ok = false;
+  if (!final_path.empty() && !write_final(final_path, chain)) ok = false;
+
+  const auto& pc = chain.parser().counters();
+  const auto& nc = chain.nav_decoder().counters();
+  std::printf("%s: %" PRIu64 " scans processed (%" PRIu64 " rejected by the SCIP parser, %" PRIu64
+              " without navigation), %" PRIu64 " valid heights; %" PRIu64 " navigation samples from %" PRIu64
+              " datagrams (%" PRIu64 " dropped); %" PRIu64 " damaged records skipped",
+              log_path.c_str(), chain.counters().scans_processed, pc.scans_rejected,
+              chain.counters().scans_without_nav, valid_heights, chain.counters().nav_samples, nc.datagrams,
+              nc.total_dropped(), reader.counters().damaged_regions);
+  if (!reader.damage().empty()) {
+    std::printf(" (at byte");
+    for (std::size_t i = 0; i < reader.damage().size() && i < 10; ++i) std::printf(" %" PRIu64, reader.damage()[i].offset);
+    std::printf("%s)", reader.damage().size() > 10 ? " ..." : "");
+  }
+  if (first_gate_t >= 0) std::printf("; first gate at t=%.3f s", first_gate_t);
+  else std::printf("; no gate found");
+  std::printf(".\n");
+  if (!ok) {
+    std::fprintf(stderr, "slant-replay: writing the outputs failed\n");
+    return 1;
+  }
+  return 0;
+}
