@@ -37,3 +37,16 @@ add_custom_target(slant_mavlink_generate DEPENDS "${_slant_mavlink_stamp}")
 add_library(slant_mavlink_headers INTERFACE)
 add_dependencies(slant_mavlink_headers slant_mavlink_generate)
 target_include_directories(slant_mavlink_headers SYSTEM INTERFACE "${SLANT_MAVLINK_OUT}")
+
+# The same dialect as a Python module for pymavlink (build/mavlink-py/slant_dialect.py),
+# used by the interoperability tests as the independent peer. Built on demand.
+set(SLANT_MAVLINK_PYTHON_DIR "${PROJECT_BINARY_DIR}/mavlink-py")
+add_custom_command(
+  OUTPUT "${SLANT_MAVLINK_PYTHON_DIR}/slant_dialect.py"
+  COMMAND ${CMAKE_COMMAND} -E make_directory "${SLANT_MAVLINK_PYTHON_DIR}"
+  COMMAND "${SLANT_PYTHON}" -m pymavlink.tools.mavgen --lang=Python3 --wire-protocol=2.0
+          -o "${SLANT_MAVLINK_PYTHON_DIR}/slant_dialect.py" "${_slant_mavlink_work}/slant.xml"
+  DEPENDS "${_slant_mavlink_stamp}"
+  COMMENT "Generating the MAVLink dialect for pymavlink"
+  VERBATIM)
+add_custom_target(slant_mavlink_python DEPENDS "${SLANT_MAVLINK_PYTHON_DIR}/slant_dialect.py")

@@ -36,6 +36,22 @@ slant_test(test_scip LIBS slant::hokuyo)
 # --- slog + mavlink
 slant_test(test_slog LIBS slant::slog)
 slant_test(test_mavlink LIBS slant::mavlink)
+# Interoperability with pymavlink as the independent peer, over loopback UDP.
+add_executable(test_mavlink_peer test_mavlink_peer.cpp)
+target_link_libraries(test_mavlink_peer PRIVATE slant::mavlink)
+slant_warnings(test_mavlink_peer)
+set_target_properties(test_mavlink_peer PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+add_dependencies(test_mavlink_peer slant_mavlink_python)
+foreach(mode nav-in signed out)
+  add_test(NAME mavlink_interop_${mode}
+           COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mavlink_interop.py ${mode}
+                   $<TARGET_FILE:test_mavlink_peer> ${SLANT_MAVLINK_PYTHON_DIR})
+endforeach()
+add_test(NAME mavlink_dialect_ids_unused
+         COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/mavlink_interop.py ids
+                 ${PROJECT_SOURCE_DIR}/src/mavlink/slant.xml ${SLANT_MAVLINK_XML_DIR})
+set_tests_properties(mavlink_interop_nav-in mavlink_interop_signed mavlink_interop_out
+                     mavlink_dialect_ids_unused PROPERTIES TIMEOUT 120)
 # --- end slog + mavlink
 
 # --- sim
