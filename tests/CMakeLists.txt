@@ -56,4 +56,9 @@ set_tests_properties(mavlink_interop_nav-in mavlink_interop_signed mavlink_inter
 
 # --- sim
 slant_test(test_sim LIBS slant::sim)
+if(TARGET slant-sim)
+  slant_test(test_sim_cli LIBS slant::sim slant::slog slant::hokuyo slant::mavlink
+    tomlplusplus::tomlplusplus)
+  add_dependencies(test_sim_cli slant-sim)
+endif()
 # --- end sim

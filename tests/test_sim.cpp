@@ -809,3 +809,43 @@ TEST_CASE("sim: no heap allocation per event once warm") {
   CHECK(events > 150);
   CHECK(after - before == 0);
 }
+
+TEST_CASE("scenarios/: every file loads, has both pillars and the gate truth, flies <= 15 s") {
+  for (const char* name :
+       {"imav2010", "imav2010-clutter", "kappa6-2m", "slope", "slope-down"}) {
+    INFO(name);
+    const slant::sim::Scenario s = slant::sim::load_scenario(std::string(SLANT_SOURCE_DIR) + "/scenarios/" + name + ".toml");
+    REQUIRE(s.gate.present);
+    int pillars = 0;
+    for (const auto& o : s.objects)
+      if (o.kind == slant::sim::ObjectKind::kBox && o.size[2] >= 5.9 &&
+          ((o.center == s.gate.left) || (o.center == s.gate.right)))
+        ++pillars;
+    CHECK(pillars == 2);
+    const slant::sim::Simulator sim(s);
+    CHECK(sim.end_ns() - slant::sim::Simulator::kFlightStartNs <= 15'000'000'000LL);
+  }
+}
+
+TEST_CASE("scenarios/: the slope flights keep 3 m above the sloped ground") {
+  for (const char* name : {"slope", "slope-down"}) {
+    INFO(name);
+    const Scenario s = slant::sim::load_scenario(std::string(SLANT_SOURCE_DIR) + "/scenarios/" +
+                                                 name + ".toml");
+    CHECK(s.ground.slope_deg == 5.0);
+    double worst = 0.0, lowest_d = 0.0, highest_d = -100.0;
+    int scans = 0;
+    run(
+        s,
+        [&](const SimScan& scan) {
+          ++scans;
+          worst = std::max(worst, std::abs(scan.truth.hag_m - 3.0));
+          lowest_d = std::min(lowest_d, scan.truth.d);
+          highest_d = std::max(highest_d, scan.truth.d);
+        },
+        [](const SimNav&) {});
+    CHECK(scans > 400);
+    CHECK(worst < 1e-3);
+    CHECK(highest_d - lowest_d > 5.0);  // it climbs (or descends) with the ground
+  }
+}

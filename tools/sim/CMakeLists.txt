@@ -12,3 +12,14 @@ target_include_directories(slant_sim PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
 target_link_libraries(slant_sim PUBLIC Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus)
 slant_warnings(slant_sim)
+
+# The program needs the SCIP encoder, the recording writer and the MAVLink
+# encoders; it is built once those libraries exist.
+if(TARGET slant::hokuyo AND TARGET slant::slog AND TARGET slant::mavlink AND TARGET slant_cli
+   AND EXISTS ${PROJECT_SOURCE_DIR}/drivers/hokuyo/include/slant/hokuyo/encoder.hpp)
+  add_executable(slant-sim sim_main.cpp)
+  target_link_libraries(slant-sim PRIVATE slant::sim slant::hokuyo slant::slog slant::mavlink
+    slant_cli tomlplusplus::tomlplusplus)
+  slant_warnings(slant-sim)
+  install(TARGETS slant-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -12,9 +12,9 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDegToRad = kPi / 180.0;
 constexpr std::uint64_t kTerrainStream = 3;
-constexpr double kMinMarchStep_m = 0.02;  // thinner crests than this may be stepped over
+constexpr double kMinMarchStep_m = 0.1;  // under a grid cell: thinner crests may be stepped over
 constexpr int kMaxMarchSteps = 4000;
-constexpr int kBisections = 40;
+constexpr int kRefinements = 40;
 
 // Clips [t_min, t_max] to where o + t*u lies within [lo, hi] on one axis.
 bool clip_slab(double o, double u, double lo, double hi, double& t_min, double& t_max) {
@@ -46,32 +46,85 @@ Ground::Ground(const GroundSpec& spec, std::uint64_t seed) {
   const double slope = std::tan(spec.slope_deg * kDegToRad);
   grad_n_ = slope * std::cos(spec.slope_dir_deg * kDegToRad);
   grad_e_ = slope * std::sin(spec.slope_dir_deg * kDegToRad);
-  if (spec.roughness_m > 0.0) {
-    Rng rng(seed, kTerrainStream);
-    wave_count_ = kWaves;
-    // A sum of K sinusoids of amplitude a has variance K a^2 / 2.
-    const double amplitude = spec.roughness_m * std::sqrt(2.0 / kWaves);
-    for (Wave& w : waves_) {
+  if (!(spec.roughness_m > 0.0)) return;
+
+  // Wave vectors on the lattice of the period; distinct (and not opposite), so
+  // that the K sinusoids are uncorrelated and the field's variance is K a^2 / 2.
+  Rng rng(seed, kTerrainStream);
+  std::array<std::array<int, 2>, kWaves> k_index{};
+  std::array<double, kWaves> phase{};
+  for (int w = 0; w < kWaves; ++w) {
+    for (int attempt = 0; attempt < 1000; ++attempt) {
       const double wavelength_m = 1.5 + 2.5 * rng.uniform();
       const double heading = 2.0 * kPi * rng.uniform();
-      const double k = 2.0 * kPi / wavelength_m;
-      w.k_n = k * std::cos(heading);
-      w.k_e = k * std::sin(heading);
-      w.amplitude_m = amplitude;
-      w.phase = 2.0 * kPi * rng.uniform();
-      bound_m_ += amplitude;
-      slope_bound_ += amplitude * k;
+      const int i = static_cast<int>(std::lround(kPeriod_m / wavelength_m * std::cos(heading)));
+      const int j = static_cast<int>(std::lround(kPeriod_m / wavelength_m * std::sin(heading)));
+      bool fresh = i != 0 || j != 0;
+      for (int v = 0; v < w && fresh; ++v) {
+        const auto& o = k_index[static_cast<std::size_t>(v)];
+        fresh = !((o[0] == i && o[1] == j) || (o[0] == -i && o[1] == -j));
+      }
+      if (fresh) {
+        k_index[static_cast<std::size_t>(w)] = {i, j};
+        break;
+      }
     }
+    phase[static_cast<std::size_t>(w)] = 2.0 * kPi * rng.uniform();
   }
+  const double amplitude = spec.roughness_m * std::sqrt(2.0 / kWaves);
+  grid_.assign(static_cast<std::size_t>(kCells) * kCells, 0.0f);
+  // sin(a + b) = sin a cos b + cos a sin b: one table per axis and wave, then
+  // two products per cell. The angles are whole lattice steps, so exactly periodic.
+  std::vector<double> sin_r(kCells), cos_r(kCells), sin_c(kCells), cos_c(kCells);
+  for (int w = 0; w < kWaves; ++w) {
+    const auto& k = k_index[static_cast<std::size_t>(w)];
+    for (int x = 0; x < kCells; ++x) {
+      const std::size_t ux = static_cast<std::size_t>(x);
+      const double a_r = 2.0 * kPi * static_cast<double>((k[0] * x) % kCells) / kCells +
+                         phase[static_cast<std::size_t>(w)];
+      const double a_c = 2.0 * kPi * static_cast<double>((k[1] * x) % kCells) / kCells;
+      sin_r[ux] = std::sin(a_r);
+      cos_r[ux] = std::cos(a_r);
+      sin_c[ux] = std::sin(a_c);
+      cos_c[ux] = std::cos(a_c);
+    }
+    for (std::size_t r = 0; r < static_cast<std::size_t>(kCells); ++r)
+      for (std::size_t c = 0; c < static_cast<std::size_t>(kCells); ++c)
+        grid_[r * kCells + c] += static_cast<float>(
+            amplitude * (sin_r[r] * cos_c[c] + cos_r[r] * sin_c[c]));
+  }
+  // Bilinear interpolation stays within its corners and its slope within the
+  // steepest cell edge: exact bounds for the marching below.
+  double max_dn = 0.0, max_de = 0.0;
+  for (int r = 0; r < kCells; ++r)
+    for (int c = 0; c < kCells; ++c) {
+      const double h = grid_[static_cast<std::size_t>(r) * kCells + static_cast<std::size_t>(c)];
+      const double hn =
+          grid_[static_cast<std::size_t>((r + 1) % kCells) * kCells + static_cast<std::size_t>(c)];
+      const double he =
+          grid_[static_cast<std::size_t>(r) * kCells + static_cast<std::size_t>((c + 1) % kCells)];
+      bound_m_ = std::max(bound_m_, std::abs(h));
+      max_dn = std::max(max_dn, std::abs(hn - h));
+      max_de = std::max(max_de, std::abs(he - h));
+    }
+  slope_bound_ = std::hypot(max_dn, max_de) / kCell_m;
 }
 
 double Ground::roughness_m(double n, double e) const {
-  double h = 0.0;
-  for (int i = 0; i < wave_count_; ++i) {
-    const Wave& w = waves_[static_cast<std::size_t>(i)];
-    h += w.amplitude_m * std::sin(w.k_n * n + w.k_e * e + w.phase);
-  }
-  return h;
+  if (grid_.empty()) return 0.0;
+  const double x = n / kCell_m, y = e / kCell_m;
+  const double fx = std::floor(x), fy = std::floor(y);
+  const double wx = x - fx, wy = y - fy;
+  // Wrap into the period (kCells is a power of two; two's complement masks negatives right).
+  constexpr std::int64_t kMask = kCells - 1;
+  const std::int64_t r0 = static_cast<std::int64_t>(fx) & kMask;
+  const std::int64_t c0 = static_cast<std::int64_t>(fy) & kMask;
+  const std::int64_t r1 = (r0 + 1) & kMask;
+  const std::int64_t c1 = (c0 + 1) & kMask;
+  const float* g = grid_.data();
+  const double h00 = g[r0 * kCells + c0], h01 = g[r0 * kCells + c1];
+  const double h10 = g[r1 * kCells + c0], h11 = g[r1 * kCells + c1];
+  return (1.0 - wx) * ((1.0 - wy) * h00 + wy * h01) + wx * ((1.0 - wy) * h10 + wy * h11);
 }
 
 double Ground::lowest_height_m(double n, double e, double radius_m) const {
@@ -82,7 +135,7 @@ double Ground::intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, dou
   // Height above the plane along the ray: a_plane(t) = a0 - rate * t.
   const double a0 = -o.z() - plane_height_m(o.x(), o.y());
   const double rate = u.z() + grad_n_ * u.x() + grad_e_ * u.y();
-  if (wave_count_ == 0) {
+  if (grid_.empty()) {
     if (a0 <= 0.0) return 0.0;
     if (rate <= 0.0) return kNoHit;
     const double t = a0 / rate;
@@ -91,8 +144,6 @@ double Ground::intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, dou
   auto above = [&](double t) {
     return -(o.z() + t * u.z()) - height_m(o.x() + t * u.x(), o.y() + t * u.y());
   };
-  double f = above(0.0);
-  if (f <= 0.0) return 0.0;
   // Only where the plane is within the field's bound can the ray meet the ground.
   double t_lo = 0.0;
   double t_hi = t_max;
@@ -103,19 +154,33 @@ double Ground::intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, dou
     return kNoHit;
   }
   if (t_lo > t_hi) return kNoHit;
-  // March with steps the height cannot change sign within (Lipschitz bound), then bisect.
+  // March with steps the height cannot change sign within (Lipschitz bound, but
+  // at least 0.1 m), then close in on the crossing (Illinois regula falsi).
   const double max_change = std::abs(rate) + slope_bound_ * std::hypot(u.x(), u.y()) + 1e-12;
   double t = t_lo;
-  f = above(t);
+  double f = above(t);
   if (f <= 0.0) return t;
   for (int i = 0; i < kMaxMarchSteps && t < t_hi; ++i) {
     const double t_next = std::min(t_hi, t + std::max(f / max_change, kMinMarchStep_m));
     const double f_next = above(t_next);
     if (f_next <= 0.0) {
-      double lo = t, hi = t_next;
-      for (int j = 0; j < kBisections; ++j) {
-        const double mid = 0.5 * (lo + hi);
-        (above(mid) > 0.0 ? lo : hi) = mid;
+      double lo = t, hi = t_next, f_lo = f, f_hi = f_next;
+      int side = 0;
+      for (int j = 0; j < kRefinements && hi - lo > 1e-6; ++j) {
+        const double mid = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+        const double f_mid = above(mid);
+        if (std::abs(f_mid) < 1e-7) return mid;  // 0.1 um of height: far below the mm output
+        if (f_mid > 0.0) {
+          lo = mid;
+          f_lo = f_mid;
+          if (side == -1) f_hi *= 0.5;
+          side = -1;
+        } else {
+          hi = mid;
+          f_hi = f_mid;
+          if (side == 1) f_lo *= 0.5;
+          side = 1;
+        }
       }
       return hi;
     }

@@ -15,10 +15,16 @@ namespace slant::sim {
 inline constexpr double kNoHit = std::numeric_limits<double>::infinity();
 
 // Ground height (up, metres above the datum) = plane through (0,0,0) rising
-// toward slope_dir + a smooth random height field (a few sinusoids, 1.5-4 m).
+// toward slope_dir + a smooth random height field: a few sinusoids with
+// wavelengths of 1.5-4 m, sampled once on a 0.125 m grid that repeats every 64 m
+// (the wave vectors are whole multiples of 2 pi / 64 m, so the field is exactly
+// periodic) and interpolated bilinearly. The grid keeps ray casting cheap.
 class Ground {
  public:
-  static constexpr int kWaves = 6;
+  static constexpr int kWaves = 8;
+  static constexpr double kPeriod_m = 64.0;
+  static constexpr int kCells = 512;  // per side and period (a power of two): 0.125 m
+  static constexpr double kCell_m = kPeriod_m / kCells;
 
   Ground(const GroundSpec& spec, std::uint64_t seed);
 
@@ -34,14 +40,8 @@ class Ground {
   double intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max) const;
 
  private:
-  struct Wave {
-    double k_n, k_e;  // wave vector [rad/m]
-    double amplitude_m;
-    double phase;
-  };
   double grad_n_ = 0.0, grad_e_ = 0.0;
-  std::array<Wave, kWaves> waves_{};
-  int wave_count_ = 0;
+  std::vector<float> grid_;  // kCells x kCells, row = north index; empty when smooth
   double bound_m_ = 0.0;
   double slope_bound_ = 0.0;  // max |gradient| of the rough field
 };
