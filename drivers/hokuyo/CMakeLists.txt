@@ -3,7 +3,10 @@ add_library(slant_hokuyo
   src/reply.cpp
   src/parser.cpp
   src/encoder.cpp
-  src/sensor_info.cpp)
+  src/sensor_info.cpp
+  src/clock.cpp
+  src/transport.cpp
+  src/driver.cpp)
 add_library(slant::hokuyo ALIAS slant_hokuyo)
 target_include_directories(slant_hokuyo PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
