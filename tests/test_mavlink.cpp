@@ -1,7 +1,10 @@
 // MAVLink codec (specs/mavlink.md): encoders against the spec's byte-exact
 // vectors, the navigation decoder, the boot-clock mapper.
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdlib>
+#include <new>
 #include <cstdint>
 #include <random>
 #include <sstream>
@@ -16,6 +19,23 @@
 #include "slant/mavlink/nav_decoder.hpp"
 #include "slant/mavlink/sender.hpp"
 #include "slant/mavlink/udp.hpp"
+
+// Counts heap allocations, to show that the per-datagram paths make none.
+namespace {
+std::atomic<std::size_t> g_allocations{0};
+}
+void* operator new(std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+// GCC pairs the inlined std::free with the replaced operator new and warns
+// about a mismatch that is none: this new is malloc.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
 
 using slant::mavlink::BootClockMapper;
 using slant::mavlink::FrameBuffer;
@@ -665,4 +685,32 @@ TEST_CASE("mavlink navigation over a real loopback UDP socket") {
   // Nothing more waiting: receive says so without blocking.
   CHECK_FALSE(rx.receive(buffer.data(), buffer.size(), datagram));
   CHECK(rx.error() == 0);
+}
+
+TEST_CASE("mavlink encoding and decoding allocate nothing") {
+  NavDecoderConfig config;
+  config.signing_key = std::array<std::uint8_t, 32>{1, 2, 3};
+  NavDecoder decoder(config);
+  Sender sender(1, 1);
+  sender.enable_signing(*config.signing_key, 0, 1000);
+  NavBatch batch;
+  FrameBuffer buf{};
+  std::array<std::uint8_t, 64> junk{};
+  std::mt19937 rng(5);
+  for (auto& b : junk) b = static_cast<std::uint8_t>(rng());
+  const std::size_t before = g_allocations.load();
+  int samples = 0;
+  for (std::uint32_t i = 0; i < 500; ++i) {
+    std::size_t n = sender.encode_attitude(buf, 1000 + 20 * i, 0.1f, 0.2f, 0.3f);
+    samples += decoder.feed(buf.data(), n, kArrival + 20'000'000LL * i, batch);
+    n = sender.encode_local_position_ned(buf, 1000 + 20 * i, 1, 2, 3, 0, 0, 0);
+    samples += decoder.feed(buf.data(), n, kArrival + 20'000'000LL * i, batch);
+    samples += decoder.feed(junk.data(), junk.size(), kArrival, batch);
+    slant::mavlink::Gate gate;
+    n = sender.encode_gate(buf.data(), buf.size(), gate);
+    samples += decoder.feed(buf.data(), n, kArrival, batch);  // not navigation: ignored
+  }
+  const std::size_t allocations = g_allocations.load() - before;
+  CHECK(samples == 1000);
+  CHECK(allocations == 0);
 }

@@ -2,8 +2,11 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <catch2/catch.hpp>
 #include <cstdint>
+#include <cstdlib>
+#include <new>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +17,23 @@
 
 #include "slant/slog/reader.hpp"
 #include "slant/slog/writer.hpp"
+
+// Counts heap allocations, to show that the per-record paths make none once warm.
+namespace {
+std::atomic<std::size_t> g_allocations{0};
+}
+void* operator new(std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+// GCC pairs the inlined std::free with the replaced operator new and warns
+// about a mismatch that is none: this new is malloc.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
 
 namespace fs = std::filesystem;
 using slant::slog::Channel;
@@ -56,7 +76,8 @@ std::vector<std::uint8_t> read_bytes(const fs::path& path) {
 
 void write_bytes(const fs::path& path, const std::vector<std::uint8_t>& bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
 }
 
 // Records of every channel with payload sizes from 0 up, in time order.
@@ -264,7 +285,8 @@ TEST_CASE("slog bad header is a clear error naming the file") {
     Reader reader;
     auto status = reader.open_memory(bytes.data(), bytes.size(), "x.slog");
     CHECK_FALSE(status.ok);
-    CHECK(status.message == "x.slog: bad header: not a slog recording (byte 0: magic is not SLANTLOG)");
+    CHECK(status.message ==
+          "x.slog: bad header: not a slog recording (byte 0: magic is not SLANTLOG)");
   }
   SECTION("unknown version") {
     bytes[8] = 2;
@@ -551,4 +573,139 @@ TEST_CASE("slog reader reads a file that cannot be mapped (a fifo)") {
     ++n;
   }
   CHECK(n == expected.size());
+}
+
+TEST_CASE("slog append and next allocate nothing once warm") {
+  TempDir dir;
+  const auto path = (dir.path / "alloc.slog").string();
+  Writer writer;
+  slant::slog::WriterOptions options;
+  options.initial_buffer_bytes = 4096;
+  REQUIRE(writer.open(path, kMeta, options).ok());
+  std::vector<std::uint8_t> payload(3500, 0x5a);
+  REQUIRE(writer.append(Channel::kScannerRx, 0, payload.data(), payload.size()).ok());  // warm
+  const std::size_t before_append = g_allocations.load();
+  bool all_ok = true;
+  for (int i = 1; i <= 200; ++i) {
+    const std::size_t size = static_cast<std::size_t>(i * 17) % payload.size();
+    all_ok = writer.append(static_cast<Channel>(1 + i % 5), i, payload.data(), size).ok() && all_ok;
+  }
+  const std::size_t append_allocations = g_allocations.load() - before_append;
+  CHECK(all_ok);
+  CHECK(append_allocations == 0);
+  REQUIRE(writer.close().ok());
+
+  Reader reader;
+  REQUIRE(reader.open(path).ok);
+  Record record;
+  REQUIRE(reader.next(record));  // the largest record comes first: warm
+  const std::size_t before_next = g_allocations.load();
+  int n = 0;
+  while (reader.next(record)) ++n;
+  const std::size_t next_allocations = g_allocations.load() - before_next;
+  CHECK(n == 200);
+  CHECK(next_allocations == 0);
+}
+
+TEST_CASE("slog random damage never loses an intact record") {
+  std::mt19937 rng(20240613);
+  std::vector<Expected> expected = make_records(40, 12);
+  TempDir dir;
+  const auto clean = write_file(dir.path / "random.slog", expected);
+  for (int round = 0; round < 300; ++round) {
+    // Damage a few records (inside their own bytes only) and put garbage
+    // between some others; work from the end so offsets stay valid.
+    std::vector<bool> victim(expected.size(), false);
+    const int victims = 1 + static_cast<int>(rng() % 4);
+    for (int k = 0; k < victims; ++k) victim[rng() % expected.size()] = true;
+    auto bytes = clean;
+    for (std::size_t i = expected.size(); i-- > 0;) {
+      const auto start = static_cast<long>(expected[i].offset);
+      const auto size = static_cast<long>(record_size(expected[i]));
+      if (victim[i]) {
+        const long at = start + static_cast<long>(rng() % static_cast<unsigned>(size));
+        switch (rng() % 4) {
+          case 0:  // a bit flip
+            bytes[static_cast<std::size_t>(at)] ^= static_cast<std::uint8_t>(1u << (rng() % 8));
+            break;
+          case 1: {  // bytes inserted inside the record (not before it: that is garbage)
+            const long inside =
+                start + 1 + static_cast<long>(rng() % static_cast<unsigned>(size - 1));
+            bytes.insert(bytes.begin() + inside, 1 + rng() % 9, static_cast<std::uint8_t>(rng()));
+            break;
+          }
+          case 2: {  // bytes lost inside the record (not all of it)
+            const long n = std::min<long>(1 + static_cast<long>(rng() % 9), start + size - at);
+            if (n >= size) {
+              bytes[static_cast<std::size_t>(at)] ^= 0xff;
+              break;
+            }
+            bytes.erase(bytes.begin() + at, bytes.begin() + at + n);
+            break;
+          }
+          default: {  // a fake sync over some of it
+            const std::uint8_t fake[4] = {'R', 'E', 'C', '1'};
+            bool changed = false;
+            for (long j = 0; j < 4 && at + j < start + size; ++j) {
+              changed = changed || bytes[static_cast<std::size_t>(at + j)] != fake[j];
+              bytes[static_cast<std::size_t>(at + j)] = fake[j];
+            }
+            if (!changed) bytes[static_cast<std::size_t>(start + 5)] ^= 0x01;  // reserved byte
+          }
+        }
+        // Inserting copies of the byte before the insertion point, or a
+        // fake sync over the real one, can leave the record's bytes whole
+        // (just shifted): then it is intact and must come out.
+        const auto* original = clean.data() + expected[i].offset;
+        const auto region_end = std::min<long>(static_cast<long>(bytes.size()), start + size + 10);
+        if (std::search(bytes.begin() + start, bytes.begin() + region_end, original,
+                        original + size) != bytes.begin() + region_end) {
+          victim[i] = false;
+        }
+      } else if (rng() % 8 == 0) {  // garbage before this record
+        std::vector<std::uint8_t> junk(1 + rng() % 40);
+        for (auto& b : junk) b = static_cast<std::uint8_t>(rng());
+        bytes.insert(bytes.begin() + start, junk.begin(), junk.end());
+      }
+    }
+    // Where each intact record now starts: find its original bytes, in order.
+    std::vector<Expected> survivors;
+    {
+      std::size_t search_from = clean.size() > 0 ? expected[0].offset : 0;
+      for (std::size_t i = 0; i < expected.size(); ++i) {
+        if (victim[i]) continue;
+        const auto* begin = clean.data() + expected[i].offset;
+        const auto* end = begin + record_size(expected[i]);
+        auto it =
+            std::search(bytes.begin() + static_cast<long>(search_from), bytes.end(), begin, end);
+        REQUIRE(it != bytes.end());
+        Expected e = expected[i];
+        e.offset = static_cast<std::uint64_t>(it - bytes.begin());
+        search_from = e.offset + record_size(e);
+        survivors.push_back(e);
+      }
+    }
+    INFO("round " << round);
+    Reader reader;
+    REQUIRE(reader.open_memory(bytes.data(), bytes.size()).ok);
+    Record record;
+    std::size_t i = 0;
+    bool all_match = true;
+    while (reader.next(record)) {
+      if (i >= survivors.size() || record.offset != survivors[i].offset ||
+          record.payload != survivors[i].payload || record.t_ns != survivors[i].t_ns) {
+        all_match = false;
+        UNSCOPED_INFO("record " << i << " came out at offset " << record.offset);
+        break;
+      }
+      ++i;
+    }
+    CHECK(all_match);
+    CHECK(i == survivors.size());
+    CHECK(reader.counters().damaged_regions >= 1);
+    // Every byte is either in a delivered record or in a reported stretch.
+    std::uint64_t delivered = 0;
+    for (const auto& e : survivors) delivered += record_size(e);
+    CHECK(delivered + reader.counters().bytes_skipped == bytes.size() - expected[0].offset);
+  }
 }

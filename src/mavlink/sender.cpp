@@ -54,7 +54,8 @@ std::uint64_t signing_timestamp_now() {
   clock_gettime(CLOCK_REALTIME, &ts);
   const std::int64_t since = ts.tv_sec - kEpoch2015;
   if (since < 0) return 0;
-  return static_cast<std::uint64_t>(since) * 100'000u + static_cast<std::uint64_t>(ts.tv_nsec / 10'000);
+  return static_cast<std::uint64_t>(since) * 100'000u +
+         static_cast<std::uint64_t>(ts.tv_nsec / 10'000);
 }
 
 std::size_t Sender::encode_heartbeat(std::uint8_t* out, std::size_t capacity, const Heartbeat& hb) {

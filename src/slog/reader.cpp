@@ -184,8 +184,8 @@ std::uint64_t Reader::find_next_intact(std::uint64_t from) const {
   const std::string_view all(reinterpret_cast<const char*>(data_), static_cast<std::size_t>(size_));
   const std::string_view sync(kRecordSync, sizeof kRecordSync);
   std::uint32_t len = 0;
-  for (std::size_t at = all.find(sync, static_cast<std::size_t>(from)); at != std::string_view::npos;
-       at = all.find(sync, at + 1)) {
+  for (std::size_t at = all.find(sync, static_cast<std::size_t>(from));
+       at != std::string_view::npos; at = all.find(sync, at + 1)) {
     if (check_record(at, &len) == Check::kOk) return at;
   }
   return size_;

@@ -81,15 +81,17 @@ WriteStatus Writer::open(const std::string& path, std::string_view meta_toml,
   fd_ = ::open(path.c_str(), flags, 0644);
   if (fd_ < 0) return {WriteError::kOpenFailed, errno};
 
-  buffer_.reserve(std::max(options.initial_buffer_bytes, kFileHeaderFixedBytes + meta_toml.size() +
-                                                             kRecordCrcBytes));
-  buffer_.resize(kFileHeaderFixedBytes + meta_toml.size() + kRecordCrcBytes);
+  const std::size_t header_bytes = kFileHeaderFixedBytes + meta_toml.size() + kRecordCrcBytes;
+  buffer_.reserve(std::max(options.initial_buffer_bytes, header_bytes));
+  buffer_.resize(header_bytes);
   std::uint8_t* p = buffer_.data();
   std::memcpy(p, kFileMagic, sizeof kFileMagic);
   detail::put_u16(p + 8, kVersion);
   detail::put_u16(p + 10, 0);  // flags
   detail::put_u32(p + 12, static_cast<std::uint32_t>(meta_toml.size()));
-  if (!meta_toml.empty()) std::memcpy(p + kFileHeaderFixedBytes, meta_toml.data(), meta_toml.size());
+  if (!meta_toml.empty()) {
+    std::memcpy(p + kFileHeaderFixedBytes, meta_toml.data(), meta_toml.size());
+  }
   const std::size_t crc_at = kFileHeaderFixedBytes + meta_toml.size();
   detail::put_u32(p + crc_at, crc32(p, crc_at));
 

@@ -67,13 +67,17 @@ class Sender {
   std::size_t encode_health(std::uint8_t* out, std::size_t capacity, const Health& health);  // v2
 
   // Shorthands for a FrameBuffer.
-  template <typename... Args>
-  std::size_t encode_attitude(FrameBuffer& out, Args... args) {
-    return encode_attitude(out.data(), out.size(), args...);
+  std::size_t encode_attitude(FrameBuffer& out, std::uint32_t time_boot_ms, float roll_rad,
+                              float pitch_rad, float yaw_rad, float rollspeed_rad_s = 0.0f,
+                              float pitchspeed_rad_s = 0.0f, float yawspeed_rad_s = 0.0f) {
+    return encode_attitude(out.data(), out.size(), time_boot_ms, roll_rad, pitch_rad, yaw_rad,
+                           rollspeed_rad_s, pitchspeed_rad_s, yawspeed_rad_s);
   }
-  template <typename... Args>
-  std::size_t encode_local_position_ned(FrameBuffer& out, Args... args) {
-    return encode_local_position_ned(out.data(), out.size(), args...);
+  std::size_t encode_local_position_ned(FrameBuffer& out, std::uint32_t time_boot_ms, float x_m,
+                                        float y_m, float z_m, float vx_m_s, float vy_m_s,
+                                        float vz_m_s) {
+    return encode_local_position_ned(out.data(), out.size(), time_boot_ms, x_m, y_m, z_m, vx_m_s,
+                                      vy_m_s, vz_m_s);
   }
 
   // Opaque to callers; public so the encoder helpers in sender.cpp can use it.
