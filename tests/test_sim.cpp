@@ -849,3 +849,52 @@ TEST_CASE("scenarios/: the slope flights keep 3 m above the sloped ground") {
     CHECK(highest_d - lowest_d > 5.0);  // it climbs (or descends) with the ground
   }
 }
+
+TEST_CASE("ray: cast reports what it hit") {
+  Scenario s;
+  slant::sim::ObjectSpec box;
+  box.center = {10.0, 0.0};
+  box.size = {1.0, 1.0, 2.0};
+  s.objects.push_back(box);
+  const World w(s);
+  int hit = 99;
+  w.cast({0, 0, -1}, {1, 0, 0}, 30.0, &hit);
+  CHECK(hit == 0);
+  w.cast({0, 0, -3}, {0, 0, 1}, 30.0, &hit);
+  CHECK(hit == World::kHitGround);
+  w.cast({0, 0, -3}, {0, 0, -1}, 30.0, &hit);
+  CHECK(hit == World::kHitNothing);
+}
+
+TEST_CASE("scenarios/: the clutter scene's traps are seen as intended") {
+  const Scenario s =
+      slant::sim::load_scenario(std::string(SLANT_SOURCE_DIR) + "/scenarios/imav2010-clutter.toml");
+  Simulator sim(s);
+  auto scan = std::make_unique<SimScan>();
+  SimNav nav{};
+  Simulator::Event kind{};
+  while (sim.next(kind, *scan, nav)) {
+  }
+  const auto& hits = sim.object_hits();
+  REQUIRE(hits.size() == s.objects.size());
+  int short_poles = 0, tall_poles = 0, flags = 0;
+  for (std::size_t i = 0; i < hits.size(); ++i) {
+    const auto& o = s.objects[i];
+    INFO("object " << i);
+    if (o.kind != ObjectKind::kBox) continue;
+    if (o.size[2] >= 5.9) {  // pillars and decoys: far above the hit threshold of 20
+      ++tall_poles;
+      CHECK(hits[i] > 200);
+    } else if (o.size[0] < 0.1 && o.size[2] <= 0.3) {  // the low-hit pair
+      ++short_poles;
+      CHECK(hits[i] > 0);
+      CHECK(hits[i] < 20);
+    } else if (o.base_m > 0.0) {  // flags: all swept by the scanner
+      ++flags;
+      CHECK(hits[i] > 50);
+    }
+  }
+  CHECK(tall_poles == 4);
+  CHECK(short_poles == 2);
+  CHECK(flags == 6);
+}

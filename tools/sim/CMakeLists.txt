@@ -23,3 +23,12 @@ if(TARGET slant::hokuyo AND TARGET slant::slog AND TARGET slant::mavlink AND TAR
   slant_warnings(slant-sim)
   install(TARGETS slant-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
+
+# Speed of the simulator (Google Benchmark, not a test): bench_sim.
+find_package(benchmark QUIET)
+if(benchmark_FOUND)
+  add_executable(bench_sim bench_sim.cpp)
+  target_link_libraries(bench_sim PRIVATE slant::sim benchmark::benchmark)
+  target_compile_definitions(bench_sim PRIVATE SLANT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  slant_warnings(bench_sim)
+endif()

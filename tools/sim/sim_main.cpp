@@ -133,7 +133,8 @@ class RecordingWriter {
         std::size_t n = sender.encode_attitude(
             reinterpret_cast<std::uint8_t*>(buf_.data()), buf_.size(), nav.time_boot_ms,
             static_cast<float>(nav.roll_rad), static_cast<float>(nav.pitch_rad),
-            static_cast<float>(nav.yaw_rad));
+            static_cast<float>(nav.yaw_rad), static_cast<float>(nav.rates_frd_rad_s.x()),
+            static_cast<float>(nav.rates_frd_rad_s.y()), static_cast<float>(nav.rates_frd_rad_s.z()));
         const std::size_t m = sender.encode_local_position_ned(
             reinterpret_cast<std::uint8_t*>(buf_.data()) + n, buf_.size() - n, nav.time_boot_ms,
             static_cast<float>(nav.p_ned.x()), static_cast<float>(nav.p_ned.y()),

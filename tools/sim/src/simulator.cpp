@@ -62,6 +62,7 @@ Simulator::Simulator(const Scenario& s)
   const auto& arm = scenario_.mount.lever_arm_m;
   lever_arm_body_ = Eigen::Vector3d(arm[0], arm[1], arm[2]);
   active_.reserve(world_.primitives().size());
+  object_hits_.assign(world_.primitives().size(), 0);
 
   // Whole sweeps only: a scan counts if its last step is measured before the end.
   const double sweep_s = (sn.last_step + 1) * turn_period_s_ / slant::kStepsPerTurn;
@@ -177,7 +178,8 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
     const Eigen::Matrix3d R_ned_body = q.toRotationMatrix();
     const Eigen::Vector3d origin = trajectory_.position(t_s) + R_ned_body * lever_arm_body_;
     const Eigen::Vector3d dir = R_ned_body * ray_body_[static_cast<std::size_t>(k)];
-    const double dist_m = world_.cast(origin, dir, t_max_m, active, active_count);
+    int hit = World::kHitNothing;
+    const double dist_m = world_.cast(origin, dir, t_max_m, active, active_count, &hit);
     std::uint32_t value = no_object;
     if (dist_m != kNoHit) {
       const bool dropped = sn.dropout > 0.0 && range_rng_.uniform() < sn.dropout;
@@ -186,6 +188,7 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
       if (dropped || mm > max_range_mm) value = no_object;
       else if (mm < min_range_mm || mm <= 5.0) value = too_near;  // 1..5 are codes
       else value = static_cast<std::uint32_t>(mm);
+      if (value > too_near && hit >= 0) ++object_hits_[static_cast<std::size_t>(hit)];
     }
     out.range_mm[static_cast<std::size_t>(k)] = value;
   }
@@ -210,6 +213,7 @@ void Simulator::make_nav(std::int64_t index, SimNav& out) {
   out.yaw_rad = wrap_pi(pose.yaw_rad + yaw_noise + n.attitude_bias_deg[2] * kDegToRad);
   out.p_ned = pose.p_ned + p_noise;
   out.v_ned = pose.v_ned;
+  out.rates_frd_rad_s = pose.rates_frd_rad_s;
 }
 
 }  // namespace slant::sim

@@ -89,6 +89,14 @@ TruePose Trajectory::at(double t_s) const {
   if (i < static_cast<int>(legs_.size()))
     pose.v_ned = speed_mps_ * legs_[static_cast<std::size_t>(i)].dir;
   attitude(t, pose.roll_rad, pose.pitch_rad, pose.yaw_rad);
+  // Body rates from the Euler rates (the heading only jumps at waypoints: no yaw rate).
+  if (sway_rad_ > 0.0 && t_s >= 0.0 && t_s <= end_s_) {
+    const double w = 2.0 * kPi / sway_period_s_;
+    const double roll_dot = sway_rad_ * w * std::cos(w * t);
+    const double pitch_dot = -sway_rad_ * w * std::sin(w * t);
+    const double c = std::cos(pose.roll_rad), s = std::sin(pose.roll_rad);
+    pose.rates_frd_rad_s = Eigen::Vector3d(roll_dot, c * pitch_dot, -s * pitch_dot);
+  }
   return pose;
 }
 

@@ -310,9 +310,10 @@ void World::select_near(const Eigen::Vector3d& point, double radius_m,
 }
 
 double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max,
-                   const int* active, int active_count) const {
+                   const int* active, int active_count, int* hit) const {
   double best = ground_.intersect(o, u, t_max);
   double limit = std::min(best, t_max);
+  int what = best <= t_max ? kHitGround : kHitNothing;
   for (int i = 0; i < active_count; ++i) {
     const Primitive& p = primitives_[static_cast<std::size_t>(active[i])];
     // Broad phase: the ray must pass the bounding sphere, and not beyond the best hit.
@@ -330,13 +331,16 @@ double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_
     if (t <= limit) {
       best = t;
       limit = t;
+      what = active[i];
     }
   }
+  if (hit) *hit = what;
   return best <= t_max ? best : kNoHit;
 }
 
-double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max) const {
-  return cast(o, u, t_max, all_.data(), static_cast<int>(all_.size()));
+double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max,
+                   int* hit) const {
+  return cast(o, u, t_max, all_.data(), static_cast<int>(all_.size()), hit);
 }
 
 }  // namespace slant::sim

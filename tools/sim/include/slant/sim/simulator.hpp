@@ -35,6 +35,7 @@ struct SimNav {
   std::uint32_t time_boot_ms;  // simulation clock at validity, ms
   double roll_rad, pitch_rad, yaw_rad;  // with the scenario's nav errors (noise, bias)
   Eigen::Vector3d p_ned, v_ned;
+  Eigen::Vector3d rates_frd_rad_s;  // true body rates (roll, pitch, yaw speed), as ATTITUDE has
 };
 
 class Simulator {
@@ -67,6 +68,9 @@ class Simulator {
   double turn_period_s() const { return turn_period_s_; }
   // The 24-bit sensor counter at a simulation time.
   std::uint32_t sensor_time_at(std::int64_t t_ns) const;
+  // Rays so far whose return (a range value, not a code) came from each object of
+  // the scenario, in scenario order: how well the scanner sees each one.
+  const std::vector<std::int64_t>& object_hits() const { return object_hits_; }
   // Unit ray of a step in the body frame (FRD), from the mount.
   const Eigen::Vector3d& ray_body(int step) const {
     return ray_body_[static_cast<std::size_t>(step)];
@@ -88,6 +92,7 @@ class Simulator {
   std::array<Eigen::Vector3d, slant::kMaxSteps> ray_body_;
   Eigen::Vector3d lever_arm_body_;
   std::vector<int> active_;  // primitives near the current scan; capacity fixed at start
+  std::vector<std::int64_t> object_hits_;
   double turn_period_s_ = 0.025;
   std::int64_t latency_ns_ = 0;
   std::int64_t end_ns_ = 0;

@@ -13,6 +13,7 @@ struct TruePose {
   Eigen::Vector3d p_ned = Eigen::Vector3d::Zero();  // body origin
   Eigen::Vector3d v_ned = Eigen::Vector3d::Zero();
   double roll_rad = 0.0, pitch_rad = 0.0, yaw_rad = 0.0;  // ZYX Euler, body FRD -> NED
+  Eigen::Vector3d rates_frd_rad_s = Eigen::Vector3d::Zero();  // body rates p, q, r
 };
 
 class Trajectory {

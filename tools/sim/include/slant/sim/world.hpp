@@ -78,12 +78,17 @@ class World {
   // written into `out` (cleared first; reserve primitives().size() to stay allocation-free).
   void select_near(const Eigen::Vector3d& point, double radius_m, std::vector<int>& out) const;
 
+  static constexpr int kHitGround = -1;
+  static constexpr int kHitNothing = -2;
+
   // Nearest hit along origin + t*dir (|dir| = 1) for t in [0, t_max]: distance, or kNoHit.
   // Only the listed primitives are tested (see select_near); the ground always is.
+  // `hit`, if given, receives what was hit: a primitive index, kHitGround or kHitNothing.
   double cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max,
-              const int* active, int active_count) const;
+              const int* active, int active_count, int* hit = nullptr) const;
   // Same, against every primitive.
-  double cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max) const;
+  double cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max,
+              int* hit = nullptr) const;
 
   // True height of a point above the ground directly below it (objects ignored).
   double height_above_ground_m(const Eigen::Vector3d& p_ned) const {
