@@ -41,7 +41,7 @@ std::int64_t floor_div(std::int64_t a, std::int64_t b) {
 }  // namespace
 
 Simulator::Simulator(const Scenario& s)
-    : scenario_((validate_scenario(s), s)),
+    : scenario_((validate_scenario(s), s)),  // check before anything is built from it
       world_(scenario_),
       trajectory_(scenario_.flight, scenario_.duration_s),
       range_rng_(scenario_.seed, kRangeStream),
