@@ -7,3 +7,4 @@ target_link_libraries(slant_cli INTERFACE CLI11::CLI11)
 
 add_subdirectory(onboard)
 add_subdirectory(replay)
+add_subdirectory(slant-scan)

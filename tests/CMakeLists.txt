@@ -32,6 +32,7 @@ add_test(NAME slant-mount:bad_usage_exits_2 COMMAND sh -c "$<TARGET_FILE:slant-m
 # --- scip (drivers/hokuyo)
 slant_test(test_scip LIBS slant::hokuyo)
 slant_test(test_driver_clock LIBS slant::hokuyo)
+slant_test(test_emulator LIBS slant::emulator)
 # --- end scip
 
 # --- slog + mavlink

@@ -1,3 +1,4 @@
 # Tools: slant-mount, slant-sim, slant-emulator, slant-calibrate.
 add_subdirectory(sim)
 add_subdirectory(mount)
+add_subdirectory(emulator)

@@ -1,0 +1,5 @@
+# slant-scan — is my scanner alive? (cli.md)
+add_executable(slant-scan main.cpp)
+target_link_libraries(slant-scan PRIVATE slant::hokuyo slant_cli)
+slant_warnings(slant-scan)
+install(TARGETS slant-scan RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,82 @@
+// slant-emulator SCENARIO.toml (--pty LINK | --tcp HOST:PORT) [--nav-udp HOST:PORT]
+//                [--faults SPEC] [--drift-ppm PPM] [--duration S] [--verbose]
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include "slant/cli_parse.hpp"
+#include "slant/emulator/emulator.hpp"
+#include "slant/hokuyo/transport.hpp"
+#include "slant/sim/scenario.hpp"
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop.store(true); }
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"A simulated Hokuyo UTM-30LX speaking SCIP 2.0 on a pseudo-terminal or TCP, "
+               "in real time, with the simulated navigation as MAVLink over UDP."};
+  std::string scenario_path, pty, tcp, nav_udp, faults;
+  double drift_ppm = 0.0, duration_s = 0.0;
+  bool verbose = false;
+  app.add_option("scenario", scenario_path, "Scenario file (TOML)")->required();
+  auto* pty_opt = app.add_option("--pty", pty, "Serve on a pseudo-terminal; LINK becomes a symlink to it");
+  auto* tcp_opt = app.add_option("--tcp", tcp, "Serve on TCP HOST:PORT (the -EW sensor uses 10940)");
+  pty_opt->excludes(tcp_opt);
+  app.add_option("--nav-udp", nav_udp, "Send the navigation solution as MAVLink to HOST:PORT");
+  app.add_option("--faults", faults,
+                 "Comma-separated faults: unplug@T[:D], stall@T, hang@T[:D], status@T[:CC], "
+                 "corrupt=RATE, seed=N, tm-mode (T, D in seconds)");
+  auto* drift_opt =
+      app.add_option("--drift-ppm", drift_ppm, "Sensor clock rate error (overrides the scenario)");
+  app.add_option("--duration", duration_s, "Stop after this many seconds (default: run until killed)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("--verbose", verbose, "Say on stderr when the link changes");
+  if (auto code = slant::parse_command_line(app, argc, argv)) return *code;
+  if (pty.empty() == tcp.empty()) {
+    std::fprintf(stderr, "slant-emulator: give exactly one of --pty LINK or --tcp HOST:PORT\n");
+    return 2;
+  }
+
+  slant::emulator::EmulatorConfig cfg;
+  try {
+    cfg.faults = slant::emulator::parse_faults(faults);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "slant-emulator: %s\n", e.what());
+    return 2;
+  }
+  if (!tcp.empty()) {
+    cfg.use_tcp = true;
+    if (!slant::hokuyo::split_host_port(tcp, cfg.tcp_host, cfg.tcp_port)) {
+      std::fprintf(stderr, "slant-emulator: --tcp: '%s' is not HOST:PORT\n", tcp.c_str());
+      return 2;
+    }
+  }
+  cfg.pty_link = pty;
+  cfg.nav_udp = nav_udp;
+  if (*drift_opt) cfg.drift_ppm = drift_ppm;
+  cfg.verbose = verbose;
+  try {
+    cfg.scenario = slant::sim::load_scenario(scenario_path);
+    slant::emulator::Emulator emulator(std::move(cfg));
+    std::signal(SIGINT, on_signal);
+    std::signal(SIGTERM, on_signal);
+    std::signal(SIGPIPE, SIG_IGN);
+    std::printf("slant-emulator: UTM-30LX on %s\n", emulator.link_description().c_str());
+    std::fflush(stdout);
+    emulator.run(g_stop, duration_s);
+    const auto s = emulator.stats();
+    std::printf("slant-emulator: %llu scans sent, %llu dropped, %llu bytes, %llu corrupted\n",
+                static_cast<unsigned long long>(s.scans_sent),
+                static_cast<unsigned long long>(s.scans_dropped),
+                static_cast<unsigned long long>(s.bytes_sent),
+                static_cast<unsigned long long>(s.bytes_corrupted));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "slant-emulator: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
