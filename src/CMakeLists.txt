@@ -7,6 +7,8 @@ add_library(slant_core
   boxes.cpp
   gate.cpp
   nav_buffer.cpp
+  terrain.cpp
+  height_filter.cpp
   pipeline.cpp)
 add_library(slant::core ALIAS slant_core)
 target_include_directories(slant_core PUBLIC

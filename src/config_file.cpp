@@ -152,11 +152,11 @@ void read_mount(Section& s, Mount& m, SelfHitMask* self_hit) {
 
 void apply_config(std::string_view text, const std::string& name, Config& c) {
   const toml::table root = parse(text, name);
-  static const std::set<std::string> kTables = {"mount", "scanner", "links", "height", "ground",
+  static const std::set<std::string> kTables = {"mount", "scanner", "links", "height", "terrain", "ground",
                                                 "boxes", "gate", "pipeline", "recording", "realtime"};
   for (const auto& [k, v] : root) {
     if (!kTables.count(std::string(k.str()))) {
-      throw ConfigError(where(name, v) + ": key '" + std::string(k.str()) + "': unknown key (tables: mount, scanner, links, height, ground, boxes, gate, pipeline, recording, realtime)");
+      throw ConfigError(where(name, v) + ": key '" + std::string(k.str()) + "': unknown key (tables: mount, scanner, links, height, terrain, ground, boxes, gate, pipeline, recording, realtime)");
     }
   }
   PipelineConfig& p = c.pipeline;
@@ -204,6 +204,31 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.number("max_tilt_deg", p.height.max_tilt_deg, 0.0, 90.0);
     s.number("max_ray_angle_deg", p.height.max_ray_angle_deg, 0.0, 90.0);
     s.number("max_gap_s", p.height.max_gap_s, 0.0, 60.0);
+    std::string method = to_string(p.height_method);
+    s.string("method", method);
+    if (method == "paper") {
+      p.height_method = HeightMethod::kPaper;
+    } else if (method == "terrain") {
+      p.height_method = HeightMethod::kTerrain;
+    } else {
+      s.fail(*t->get("method"), "method", "must be \"paper\" or \"terrain\"");
+    }
+    s.number("scan_sigma_m", p.scan_height_sigma_m, 0.001, 10.0);
+    s.number("filter_terrain_sigma", p.height_filter.terrain_sigma, 0.0, 100.0);
+    s.number("filter_velocity_sigma_mps", p.height_filter.velocity_sigma_mps, 0.0, 100.0);
+    s.number("filter_gate_sigmas", p.height_filter.gate_sigmas, 0.5, 100.0);
+    s.number("filter_gate_min_m", p.height_filter.gate_min_m, 0.0, 100.0);
+    s.integer("filter_glitch_reset_count", p.height_filter.glitch_reset_count, 1, 1000);
+    s.number("filter_max_gap_s", p.height_filter.max_gap_s, 0.0, 60.0);
+    s.finish();
+  }
+  if (const toml::table* t = sub_table(root, "terrain", name)) {
+    Section s(*t, "terrain.", name);
+    s.number("cell_m", p.terrain.cell_m, 0.05, 10.0);
+    s.integer("cells_per_side", p.terrain.cells_per_side, 8, 4096);
+    s.number("query_radius_m", p.terrain.query_radius_m, 0.1, 50.0);
+    s.integer("min_cells", p.terrain.min_cells, 1, 100000);
+    s.integer("min_points_per_cell", p.terrain.min_points_per_cell, 1, 100000);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "ground", name)) {
@@ -320,6 +345,20 @@ std::string to_toml(const Config& c) {
     << "max_tilt_deg = " << p.height.max_tilt_deg << "\n"
     << "max_ray_angle_deg = " << p.height.max_ray_angle_deg << "\n"
     << "max_gap_s = " << p.height.max_gap_s << "\n"
+    << "method = " << str(to_string(p.height_method)) << "\n"
+    << "scan_sigma_m = " << p.scan_height_sigma_m << "\n"
+    << "filter_terrain_sigma = " << p.height_filter.terrain_sigma << "\n"
+    << "filter_velocity_sigma_mps = " << p.height_filter.velocity_sigma_mps << "\n"
+    << "filter_gate_sigmas = " << p.height_filter.gate_sigmas << "\n"
+    << "filter_gate_min_m = " << p.height_filter.gate_min_m << "\n"
+    << "filter_glitch_reset_count = " << p.height_filter.glitch_reset_count << "\n"
+    << "filter_max_gap_s = " << p.height_filter.max_gap_s << "\n"
+    << "\n[terrain]\n"
+    << "cell_m = " << p.terrain.cell_m << "\n"
+    << "cells_per_side = " << p.terrain.cells_per_side << "\n"
+    << "query_radius_m = " << p.terrain.query_radius_m << "\n"
+    << "min_cells = " << p.terrain.min_cells << "\n"
+    << "min_points_per_cell = " << p.terrain.min_points_per_cell << "\n"
     << "\n[ground]\n"
     << "lift_m = " << p.ground.lift_m << "\n"
     << "min_scans = " << p.ground.min_scans << "\n"

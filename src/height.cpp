@@ -16,6 +16,16 @@ const char* to_string(HeightStatus s) {
   return "?";
 }
 
+const char* to_string(HeightSource s) {
+  switch (s) {
+    case HeightSource::kNone: return "none";
+    case HeightSource::kScan: return "scan";
+    case HeightSource::kTerrain: return "terrain";
+    case HeightSource::kPredicted: return "predicted";
+  }
+  return "?";
+}
+
 double median_in_place(double* values, int n) {
   const auto mid = static_cast<std::ptrdiff_t>(n / 2);
   std::nth_element(values, values + mid, values + n);
@@ -60,6 +70,7 @@ const HeightEstimate& HeightEstimator::finish(std::int64_t t_ns, HeightStatus st
   std::array<double, kMaxWindow> tmp{};
   std::copy_n(history_.begin(), n_history_, tmp.begin());
   e.height_m = median_in_place(tmp.data(), n_history_);
+  e.source = HeightSource::kScan;
   last_valid_t_ns_ = t_ns;
   last_ = e;
   return last_;

@@ -16,10 +16,20 @@ struct SweepPose {
 };
 }  // namespace
 
+const char* to_string(HeightMethod m) {
+  switch (m) {
+    case HeightMethod::kPaper: return "paper";
+    case HeightMethod::kTerrain: return "terrain";
+  }
+  return "?";
+}
+
 Pipeline::Pipeline(const PipelineConfig& config)
     : config_(config),
       rays_(config.mount),
       height_(config.height),
+      terrain_(config.terrain),
+      height_filter_(config.height_filter),
       ground_(config.ground),
       boxes_(config.boxes),
       gate_(config.gate) {}
@@ -35,7 +45,7 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
   r.t_ns = scan.time_of_step_ns(mid_step);
   r.pose_status = nav.pose_at(r.t_ns, r.pose);
   if (r.pose_status != PoseStatus::kOk || scan.count <= 0) {
-    r.height = height_.finish(r.t_ns, HeightStatus::kNoNavigation);
+    finish_height(r, HeightStatus::kNoNavigation);
     r.plane.valid = false;
     r.gate = gate_.gate();
     return r;
@@ -108,6 +118,7 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
       } else {
         cp.cls = PointClass::kGround;
         ++r.ground_points;
+        terrain_.add_ground_point(cp.p_ned);
       }
     }
   }
@@ -118,8 +129,62 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
     approach = r_mid.col(0).head<2>();
   }
   r.gate = gate_.score(boxes_, approach);
-  r.height = height_.finish(r.t_ns, too_steep ? HeightStatus::kTooSteep : HeightStatus::kValid);
+  finish_height(r, too_steep ? HeightStatus::kTooSteep : HeightStatus::kValid);
   return r;
+}
+
+void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
+  const HeightEstimate paper = height_.finish(r.t_ns, status_override);
+  if (config_.height_method == HeightMethod::kPaper) {
+    r.height = paper;
+    return;
+  }
+  HeightEstimate e = paper;
+  if (status_override != HeightStatus::kValid) {  // no navigation or too steep: nothing to say
+    height_filter_.update(r.t_ns, 0.0, 0.0, false, 0.0, 0.0);
+    e.source = HeightSource::kNone;
+    r.height = e;
+    return;
+  }
+  // The ground below, from the model; else this scan's median.
+  const TerrainQuery below = terrain_.ground_below(r.pose.p_ned.x(), r.pose.p_ned.y());
+  bool has = false;
+  double z = 0.0, sigma = 0.0, ground_rate = 0.0;
+  HeightSource source = HeightSource::kPredicted;
+  if (below.ok) {
+    has = true;
+    z = below.ground_d - r.pose.p_ned.z();
+    // Successive queries share most of their cells, so they are not independent
+    // measurements: weigh them as one per fresh patch of ground (at least one
+    // per query radius of travel), or the filter would claim too much.
+    const double speed = std::max(r.pose.v_ned.head<2>().norm(), 0.1);
+    const double scans_per_patch = std::clamp(config_.terrain.query_radius_m / speed / 0.025, 1.0, 40.0);
+    sigma = std::max(below.sigma_m, 0.01) * std::sqrt(scans_per_patch);
+    ground_rate = below.slope_n * r.pose.v_ned.x() + below.slope_e * r.pose.v_ned.y();
+    source = HeightSource::kTerrain;
+  } else if (paper.valid()) {
+    // Not seen yet: this scan's median, which measures the ground ahead
+    // (biased over a slope, as the paper says) -- its source says so.
+    has = true;
+    z = paper.scan_median_m;
+    sigma = config_.scan_height_sigma_m;
+    source = HeightSource::kScan;
+  }
+  // The first height from the ground below replaces what the ground ahead
+  // suggested: over a slope the two differ by the slope's bias.
+  if (source == HeightSource::kTerrain && last_height_source_ == HeightSource::kScan) height_filter_.reset();
+  if (has) last_height_source_ = source;
+  const FilteredHeight& f = height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma);
+  if (f.valid) {
+    e.status = HeightStatus::kValid;
+    e.source = source;
+    e.height_m = f.height_m;
+    e.sigma_m = f.sigma_m;
+  } else {
+    e.status = paper.valid() ? HeightStatus::kTooFewGroundRays : paper.status;
+    e.source = HeightSource::kNone;
+  }
+  r.height = e;
 }
 
 }  // namespace slant

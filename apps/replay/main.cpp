@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
     }
     std::fprintf(csv, "t_s,scan,height_m,height_valid,ground_points,obstacle_points,boxes,gate_found,gate_n,gate_e,"
                       "gate_width_m,gate_hits,height_status,gate_candidates,gate_left_n,gate_left_e,gate_right_n,"
-                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d\n");
+                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d,height_source,height_sigma_m\n");
   }
   PlyWriter ply;
   if (!ply_path.empty() && !ply.open(ply_path)) {
@@ -183,10 +183,11 @@ int main(int argc, char** argv) {
           std::fprintf(csv, ",");
           if (r.height.valid()) std::fprintf(csv, "%.4f", r.height.scan_median_m);
           if (r.pose_status == slant::PoseStatus::kOk) {
-            std::fprintf(csv, ",%.4f,%.4f,%.4f\n", r.pose.p_ned.x(), r.pose.p_ned.y(), r.pose.p_ned.z());
+            std::fprintf(csv, ",%.4f,%.4f,%.4f", r.pose.p_ned.x(), r.pose.p_ned.y(), r.pose.p_ned.z());
           } else {
-            std::fprintf(csv, ",,,\n");
+            std::fprintf(csv, ",,,");
           }
+          std::fprintf(csv, ",%s,%.4f\n", slant::to_string(r.height.source), r.height.sigma_m);
         }
         ply.add(r);
       },

@@ -27,9 +27,20 @@ struct HeightConfig {
   double max_gap_s = 0.5;           // after a gap this long the history starts anew
 };
 
+// Where a height came from.
+enum class HeightSource : std::uint8_t {
+  kNone,
+  kScan,       // this scan's rays (the paper's median over the recent scans)
+  kTerrain,    // the ground model below the aircraft
+  kPredicted,  // no measurement this scan: the filter's prediction (short gaps only)
+};
+const char* to_string(HeightSource s);
+
 struct HeightEstimate {
   HeightStatus status = HeightStatus::kTooFewGroundRays;
+  HeightSource source = HeightSource::kNone;
   double height_m = 0.0;     // body origin above ground; meaningful when valid()
+  double sigma_m = 0.0;      // standard uncertainty of height_m (0: not estimated)
   double scan_median_m = 0.0;
   double spread_m = 0.0;     // robust std of the scan's per-ray heights (1.4826 MAD)
   int rays_used = 0;

@@ -10,10 +10,20 @@
 #include "slant/geometry.hpp"
 #include "slant/ground.hpp"
 #include "slant/height.hpp"
+#include "slant/height_filter.hpp"
 #include "slant/nav_buffer.hpp"
 #include "slant/scan.hpp"
+#include "slant/terrain.hpp"
 
 namespace slant {
+
+// How the height is made.
+enum class HeightMethod : std::uint8_t {
+  kPaper,    // median of the per-ray heights of this scan and the previous scans
+  kTerrain,  // ground model below the aircraft (per-scan median where it has no data yet),
+             // filtered over time with the vertical velocity
+};
+const char* to_string(HeightMethod m);
 
 // Every threshold of the paper, with the paper's values as defaults.
 struct PipelineConfig {
@@ -26,6 +36,10 @@ struct PipelineConfig {
   double max_range_m = 30.0;  // returns beyond are not trusted (UTM-30LX DMAX)
   // Beyond the paper (off by default until the evaluation shows them better):
   bool deskew = false;  // pose per step within the sweep instead of one per scan
+  HeightMethod height_method = HeightMethod::kPaper;
+  TerrainConfig terrain;
+  HeightFilterConfig height_filter;
+  double scan_height_sigma_m = 0.15;  // uncertainty given to a per-scan median in the filter
 };
 
 enum class PointClass : std::uint8_t { kGround, kObstacle, kUnclassified };
@@ -65,7 +79,12 @@ class Pipeline {
  private:
   PipelineConfig config_;
   RayTable rays_;
+  void finish_height(ScanResult& r, HeightStatus status_override);
+
   HeightEstimator height_;
+  TerrainGrid terrain_;
+  HeightFilter height_filter_;
+  HeightSource last_height_source_ = HeightSource::kNone;
   GroundSeparator ground_;
   BoxMerger boxes_;
   GateScorer gate_;

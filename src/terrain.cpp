@@ -1,0 +1,113 @@
+#include "slant/terrain.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include <Eigen/Dense>
+
+namespace slant {
+
+namespace {
+std::int64_t key_of(std::int32_t ix, std::int32_t iy) {
+  return static_cast<std::int64_t>((static_cast<std::uint64_t>(static_cast<std::uint32_t>(ix)) << 32) |
+                                   static_cast<std::uint32_t>(iy));
+}
+}  // namespace
+
+TerrainGrid::TerrainGrid(const TerrainConfig& config) : config_(config) {
+  int side = 1;
+  while (side < config_.cells_per_side) side <<= 1;
+  config_.cells_per_side = side;
+  mask_ = side - 1;
+  cells_.resize(static_cast<std::size_t>(side) * static_cast<std::size_t>(side));
+}
+
+void TerrainGrid::clear() {
+  for (Cell& c : cells_) c = Cell{};
+}
+
+std::size_t TerrainGrid::slot(std::int32_t ix, std::int32_t iy) const {
+  return static_cast<std::size_t>(ix & mask_) * static_cast<std::size_t>(config_.cells_per_side) +
+         static_cast<std::size_t>(iy & mask_);
+}
+
+void TerrainGrid::add_ground_point(const Eigen::Vector3d& p) {
+  const auto ix = static_cast<std::int32_t>(std::floor(p.x() / config_.cell_m));
+  const auto iy = static_cast<std::int32_t>(std::floor(p.y() / config_.cell_m));
+  Cell& c = cells_[slot(ix, iy)];
+  const std::int64_t key = key_of(ix, iy);
+  if (c.key != key) {  // the ring has moved on: this slot now holds another place
+    c = Cell{};
+    c.key = key;
+    c.first = p.z();
+  }
+  const double d = p.z() - c.first;
+  c.sum_n += p.x() - ix * config_.cell_m;
+  c.sum_e += p.y() - iy * config_.cell_m;
+  c.sum += d;
+  c.sum_sq += d * d;
+  ++c.count;
+}
+
+TerrainQuery TerrainGrid::ground_below(double n, double e) const {
+  TerrainQuery q;
+  const double r = config_.query_radius_m;
+  const auto ix0 = static_cast<std::int32_t>(std::floor((n - r) / config_.cell_m));
+  const auto ix1 = static_cast<std::int32_t>(std::floor((n + r) / config_.cell_m));
+  const auto iy0 = static_cast<std::int32_t>(std::floor((e - r) / config_.cell_m));
+  const auto iy1 = static_cast<std::int32_t>(std::floor((e + r) / config_.cell_m));
+  // Weighted least squares d = a + b dn + c de over the cell means; weight =
+  // points in the cell (capped, so one dense cell does not dominate).
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  double wsum = 0.0, var_within = 0.0;
+  for (std::int32_t ix = ix0; ix <= ix1; ++ix) {
+    for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
+      const Cell& c = cells_[slot(ix, iy)];
+      if (c.key != key_of(ix, iy) || c.count < config_.min_points_per_cell) continue;
+      const double cn = ix * config_.cell_m + c.sum_n / c.count - n;
+      const double ce = iy * config_.cell_m + c.sum_e / c.count - e;
+      if (cn * cn + ce * ce > r * r) continue;
+      const double mean = c.first + c.sum / c.count;
+      const double var = std::max(c.sum_sq / c.count - (c.sum / c.count) * (c.sum / c.count), 0.0);
+      const double w = std::min(c.count, 16);
+      const Eigen::Vector3d a(1.0, cn, ce);
+      ata += w * a * a.transpose();
+      atb += w * mean * a;
+      wsum += w;
+      var_within += w * var;
+      ++q.cells;
+    }
+  }
+  if (q.cells < config_.min_cells) return q;
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(ata);
+  Eigen::Vector3d x;
+  if (ldlt.info() == Eigen::Success && std::abs(ldlt.vectorD().minCoeff()) > 1e-9 * wsum) {
+    x = ldlt.solve(atb);
+  } else {
+    x = Eigen::Vector3d(atb(0) / wsum, 0.0, 0.0);  // degenerate layout: the mean
+  }
+  // Residual spread of the cell means about the plane, and the points' own spread.
+  double res = 0.0;
+  for (std::int32_t ix = ix0; ix <= ix1; ++ix) {
+    for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
+      const Cell& c = cells_[slot(ix, iy)];
+      if (c.key != key_of(ix, iy) || c.count < config_.min_points_per_cell) continue;
+      const double cn = ix * config_.cell_m + c.sum_n / c.count - n;
+      const double ce = iy * config_.cell_m + c.sum_e / c.count - e;
+      if (cn * cn + ce * ce > r * r) continue;
+      const double mean = c.first + c.sum / c.count;
+      const double d = mean - (x(0) + x(1) * cn + x(2) * ce);
+      res += std::min(c.count, 16) * d * d;
+    }
+  }
+  const double cell_var = res / wsum + var_within / wsum / 16.0;
+  q.ok = true;
+  q.ground_d = x(0);
+  q.slope_n = x(1);
+  q.slope_e = x(2);
+  q.sigma_m = std::sqrt(cell_var / std::max(1.0, q.cells / 3.0));
+  return q;
+}
+
+}  // namespace slant

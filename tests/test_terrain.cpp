@@ -1,0 +1,132 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+
+#include "slant/height_filter.hpp"
+#include "slant/terrain.hpp"
+
+using namespace slant;
+
+namespace {
+// Ground rising 5 deg to the north: d = -tan(5 deg) * n.
+double sloped_d(double n) { return -std::tan(5.0 * 3.14159265358979 / 180.0) * n; }
+
+void scan_ground(TerrainGrid& g, double n0, double n1, double e0, double e1) {
+  for (double n = n0; n <= n1; n += 0.1) {
+    for (double e = e0; e <= e1; e += 0.1) g.add_ground_point(Eigen::Vector3d(n, e, sloped_d(n)));
+  }
+}
+}  // namespace
+
+TEST_CASE("the ground below is read from the plane through the cells around it") {
+  TerrainGrid g;
+  scan_ground(g, -5.0, 5.0, -5.0, 5.0);
+  const TerrainQuery q = g.ground_below(1.0, 0.5);
+  REQUIRE(q.ok);
+  CHECK(q.ground_d == Approx(sloped_d(1.0)).margin(0.002));
+  CHECK(q.slope_n == Approx(-std::tan(5.0 * 3.14159265358979 / 180.0)).margin(1e-3));
+  CHECK(q.slope_e == Approx(0.0).margin(1e-3));
+  CHECK(q.sigma_m < 0.01);
+}
+
+TEST_CASE("one-sided data on a slope still gives the ground at the centre") {
+  TerrainGrid g;
+  scan_ground(g, 0.0, 5.0, -5.0, 5.0);  // only north of the query point
+  const TerrainQuery q = g.ground_below(0.2, 0.0);
+  REQUIRE(q.ok);
+  CHECK(q.ground_d == Approx(sloped_d(0.2)).margin(0.01));
+}
+
+TEST_CASE("ground not seen yet gives no answer") {
+  TerrainGrid g;
+  scan_ground(g, 10.0, 12.0, -3.0, 3.0);
+  CHECK_FALSE(g.ground_below(0.0, 0.0).ok);
+}
+
+TEST_CASE("the grid is a ring that moves with the aircraft: old places are forgotten") {
+  TerrainConfig config;
+  config.cells_per_side = 64;  // 32 m square
+  TerrainGrid g(config);
+  scan_ground(g, -1.0, 1.0, -1.0, 1.0);
+  REQUIRE(g.ground_below(0.0, 0.0).ok);
+  // 32 m north the same slots are reused for new ground 3 m lower.
+  for (double n = 31.0; n <= 33.0; n += 0.1) {
+    for (double e = -1.0; e <= 1.0; e += 0.1) g.add_ground_point(Eigen::Vector3d(n, e, 3.0));
+  }
+  CHECK_FALSE(g.ground_below(0.0, 0.0).ok);
+  const TerrainQuery q = g.ground_below(32.0, 0.0);
+  REQUIRE(q.ok);
+  CHECK(q.ground_d == Approx(3.0).margin(1e-6));
+}
+
+TEST_CASE("the height filter averages white noise and claims an honest uncertainty") {
+  HeightFilter f;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.12);
+  double sum_sq = 0.0;
+  int n = 0;
+  FilteredHeight out;
+  for (int k = 0; k < 2000; ++k) {
+    out = f.update(k * 25'000'000LL, 0.0, 0.0, true, 3.0 + noise(rng), 0.12);
+    if (k > 100) {
+      sum_sq += (out.height_m - 3.0) * (out.height_m - 3.0);
+      ++n;
+    }
+  }
+  const double rmse = std::sqrt(sum_sq / n);
+  CHECK(rmse < 0.04);
+  CHECK(out.valid);
+  CHECK(out.sigma_m == Approx(rmse).epsilon(0.5));  // within a factor 1.5 either way
+}
+
+TEST_CASE("a climb is followed without lag from the vertical velocity") {
+  HeightFilter f;
+  double worst = 0.0;
+  for (int k = 0; k < 400; ++k) {
+    const double t = k * 0.025;
+    const double h = 3.0 + 1.0 * t;  // climbing 1 m/s: vz = -1 (NED)
+    const FilteredHeight& out = f.update(k * 25'000'000LL, -1.0, 0.0, true, h, 0.12);
+    if (k > 10) worst = std::max(worst, std::abs(out.height_m - h));
+  }
+  CHECK(worst < 0.01);
+}
+
+TEST_CASE("a glitch is ignored, a real step is followed after a few scans") {
+  HeightFilter f;
+  std::int64_t t = 0;
+  for (int k = 0; k < 100; ++k, t += 25'000'000) f.update(t, 0.0, 0.0, true, 3.0, 0.05);
+  const FilteredHeight g = f.update(t, 0.0, 0.0, true, 1.0, 0.05);  // one ray on a box top
+  t += 25'000'000;
+  CHECK(g.glitch);
+  CHECK(g.height_m == Approx(3.0).margin(0.01));
+  HeightFilterConfig config;
+  // The glitch above counts: the reset comes with the (count - 1)-th step measurement.
+  FilteredHeight s;
+  for (int k = 0; k < config.glitch_reset_count - 2; ++k, t += 25'000'000) {
+    s = f.update(t, 0.0, 0.0, true, 2.0, 0.05);
+    CHECK_FALSE(s.reset);
+    CHECK(s.height_m == Approx(3.0).margin(0.01));
+  }
+  s = f.update(t, 0.0, 0.0, true, 2.0, 0.05);
+  CHECK(s.reset);
+  CHECK(s.height_m == Approx(2.0).margin(1e-9));
+}
+
+TEST_CASE("after a gap without measurements the filter starts again") {
+  HeightFilter f;
+  f.update(0, 0.0, 0.0, true, 3.0, 0.05);
+  f.update(25'000'000, 0.0, 0.0, true, 3.0, 0.05);
+  const FilteredHeight& held = f.update(100'000'000, 0.0, 0.0, false, 0.0, 0.0);
+  CHECK(held.valid);  // a short gap: the prediction
+  const FilteredHeight& gone = f.update(2'000'000'000, 0.0, 0.0, false, 0.0, 0.0);
+  CHECK_FALSE(gone.valid);
+  const FilteredHeight& again = f.update(2'025'000'000, 0.0, 0.0, true, 5.0, 0.05);
+  CHECK(again.reset);
+  CHECK(again.height_m == Approx(5.0));
+}
+
+TEST_CASE("a first measurement too uncertain is not given as a height") {
+  HeightFilter f;
+  CHECK_FALSE(f.update(0, 0.0, 0.0, true, 3.0, 0.3).valid);  // sigma 0.3 > max 0.1
+}
