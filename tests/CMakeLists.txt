@@ -34,6 +34,7 @@ add_test(NAME slant-mount:bad_usage_exits_2 COMMAND sh -c "$<TARGET_FILE:slant-m
 slant_test(test_scip LIBS slant::hokuyo)
 slant_test(test_driver_clock LIBS slant::hokuyo)
 slant_test(test_emulator LIBS slant::emulator)
+slant_test(test_driver LIBS slant::emulator Threads::Threads)
 # --- end scip
 
 # --- slog + mavlink
