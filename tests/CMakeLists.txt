@@ -35,6 +35,23 @@ slant_test(test_scip LIBS slant::hokuyo)
 slant_test(test_driver_clock LIBS slant::hokuyo)
 slant_test(test_emulator LIBS slant::emulator)
 slant_test(test_driver LIBS slant::emulator Threads::Threads)
+# Independent client: hokuyolx (PyPI, tools/requirements.txt) against the TCP emulator.
+add_test(NAME test_emulator:hokuyolx_client_reads_right_values
+  COMMAND ${SLANT_PYTHON} ${PROJECT_SOURCE_DIR}/tools/emulator/hokuyolx_check.py
+          $<TARGET_FILE:slant-emulator> ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml)
+# slant-scan against slant-emulator: 20 scans, front ranges as sent (issue 4 "done when").
+add_test(NAME slant-scan:pty_20_scans_match_emulator
+  COMMAND sh ${PROJECT_SOURCE_DIR}/tools/emulator/check_slant_scan.sh $<TARGET_FILE:slant-emulator>
+          $<TARGET_FILE:slant-scan> ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml pty)
+add_test(NAME slant-scan:tcp_20_scans_match_emulator
+  COMMAND sh ${PROJECT_SOURCE_DIR}/tools/emulator/check_slant_scan.sh $<TARGET_FILE:slant-emulator>
+          $<TARGET_FILE:slant-scan> ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml tcp --intensity)
+add_test(NAME slant-scan:bad_usage_exits_2
+  COMMAND sh -c "$<TARGET_FILE:slant-scan> --scans 3; test $? -eq 2")
+add_test(NAME slant-scan:missing_device_exits_1
+  COMMAND sh -c "msg=$($<TARGET_FILE:slant-scan> --serial /nonexistent/tty 2>&1); rc=$?; echo \"$msg\"; test $rc -eq 1 && echo \"$msg\" | grep -q 'slant-scan: serial /nonexistent/tty: cannot open'")
+add_test(NAME slant-emulator:bad_faults_exits_2
+  COMMAND sh -c "$<TARGET_FILE:slant-emulator> x.toml --pty /tmp/x --faults explode@1 2>&1; test $? -eq 2")
 # --- end scip
 
 # --- slog + mavlink

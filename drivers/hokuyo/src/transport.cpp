@@ -219,7 +219,8 @@ IoResult TcpTransport::write(const char* data, std::size_t n) {
   return fail(IoStatus::kError, e);
 }
 
-bool split_host_port(const std::string& text, std::string& host, std::uint16_t& port) {
+bool split_host_port(const std::string& text, std::string& host, std::uint16_t& port,
+                     bool allow_port_zero) {
   std::size_t colon = text.rfind(':');
   if (colon == std::string::npos || colon == 0 || colon + 1 >= text.size()) return false;
   std::string h = text.substr(0, colon);
@@ -228,7 +229,9 @@ bool split_host_port(const std::string& text, std::string& host, std::uint16_t& 
   const char* b = text.data() + colon + 1;
   const char* e = text.data() + text.size();
   const auto [end, ec] = std::from_chars(b, e, value);
-  if (ec != std::errc() || end != e || value == 0 || value > 65535) return false;
+  if (ec != std::errc() || end != e || (value == 0 && !allow_port_zero) || value > 65535) {
+    return false;
+  }
   host = h;
   port = static_cast<std::uint16_t>(value);
   return true;

@@ -269,6 +269,11 @@ struct Emulator::Impl {
   EmulatorStats stats;
   std::uint16_t port = 0;
   std::int64_t host_start_ns = 0;
+  std::FILE* truth_file = nullptr;
+
+  ~Impl() {
+    if (truth_file) std::fclose(truth_file);
+  }
 
   void log(const char* what) const {
     if (cfg.verbose) std::fprintf(stderr, "slant-emulator: %s\n", what);
@@ -429,6 +434,12 @@ struct Emulator::Impl {
     slot.sent = s;
     slot.host_t_step0_ns = host_start_ns + s.t_step0_ns;
     ++truth_count;
+    if (truth_file) {
+      std::fprintf(truth_file, "%u,%lld,%d,%d,%d,%u,%llu\n", s.sensor_time_ms,
+                   static_cast<long long>(slot.host_t_step0_ns), s.first_step, s.last_step,
+                   s.count, s.front_mm, static_cast<unsigned long long>(s.value_sum));
+      std::fflush(truth_file);
+    }
     stats.scans_sent = model->scans_sent();
     stats.scans_dropped = model->scans_dropped();
   }
@@ -456,6 +467,15 @@ Emulator::Emulator(EmulatorConfig config) : impl_(std::make_unique<Impl>()) {
     if (m.cfg.pty_link.empty()) throw std::runtime_error("--pty: no link path given");
     m.pty = std::make_unique<PtyLink>(m.cfg.pty_link);
     if (!m.pty->plug(error)) throw std::runtime_error(error);
+  }
+  if (!m.cfg.truth_path.empty()) {
+    m.truth_file = std::fopen(m.cfg.truth_path.c_str(), "w");
+    if (!m.truth_file) {
+      throw std::runtime_error("--truth: cannot write " + m.cfg.truth_path + ": " +
+                               errno_text(errno));
+    }
+    std::fprintf(m.truth_file,
+                 "sensor_time_ms,host_t_step0_ns,first_step,last_step,count,front_mm,value_sum\n");
   }
   if (!m.cfg.nav_udp.empty()) {
     std::string host;

@@ -1,5 +1,5 @@
 // slant-emulator SCENARIO.toml (--pty LINK | --tcp HOST:PORT) [--nav-udp HOST:PORT]
-//                [--faults SPEC] [--drift-ppm PPM] [--duration S] [--verbose]
+//                [--faults SPEC] [--drift-ppm PPM] [--duration S] [--truth CSV] [--verbose]
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -19,7 +19,7 @@ void on_signal(int) { g_stop.store(true); }
 int main(int argc, char** argv) {
   CLI::App app{"A simulated Hokuyo UTM-30LX speaking SCIP 2.0 on a pseudo-terminal or TCP, "
                "in real time, with the simulated navigation as MAVLink over UDP."};
-  std::string scenario_path, pty, tcp, nav_udp, faults;
+  std::string scenario_path, pty, tcp, nav_udp, faults, truth;
   double drift_ppm = 0.0, duration_s = 0.0;
   bool verbose = false;
   app.add_option("scenario", scenario_path, "Scenario file (TOML)")->required();
@@ -34,6 +34,9 @@ int main(int argc, char** argv) {
       app.add_option("--drift-ppm", drift_ppm, "Sensor clock rate error (overrides the scenario)");
   app.add_option("--duration", duration_s, "Stop after this many seconds (default: run until killed)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--truth", truth,
+                 "Write a CSV line per scan sent: sensor_time_ms,host_t_step0_ns,first_step,"
+                 "last_step,count,front_mm,value_sum");
   app.add_flag("--verbose", verbose, "Say on stderr when the link changes");
   if (auto code = slant::parse_command_line(app, argc, argv)) return *code;
   if (pty.empty() == tcp.empty()) {
@@ -50,7 +53,7 @@ int main(int argc, char** argv) {
   }
   if (!tcp.empty()) {
     cfg.use_tcp = true;
-    if (!slant::hokuyo::split_host_port(tcp, cfg.tcp_host, cfg.tcp_port)) {
+    if (!slant::hokuyo::split_host_port(tcp, cfg.tcp_host, cfg.tcp_port, true)) {
       std::fprintf(stderr, "slant-emulator: --tcp: '%s' is not HOST:PORT\n", tcp.c_str());
       return 2;
     }
@@ -59,6 +62,7 @@ int main(int argc, char** argv) {
   cfg.nav_udp = nav_udp;
   if (*drift_opt) cfg.drift_ppm = drift_ppm;
   cfg.verbose = verbose;
+  cfg.truth_path = truth;
   try {
     cfg.scenario = slant::sim::load_scenario(scenario_path);
     slant::emulator::Emulator emulator(std::move(cfg));

@@ -84,7 +84,9 @@ class TcpTransport final : public Transport {
   bool connecting_ = false;
 };
 
-// "HOST:PORT" (IPv6 as [addr]:port). False if malformed.
-bool split_host_port(const std::string& text, std::string& host, std::uint16_t& port);
+// "HOST:PORT" (IPv6 as [addr]:port). False if malformed. Port 0 ("any free port",
+// for a server) only if allow_port_zero.
+bool split_host_port(const std::string& text, std::string& host, std::uint16_t& port,
+                     bool allow_port_zero = false);
 
 }  // namespace slant::hokuyo

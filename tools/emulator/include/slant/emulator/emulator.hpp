@@ -29,6 +29,9 @@ struct EmulatorConfig {
   std::optional<double> drift_ppm;  // overrides the scenario's clock_drift_ppm
   std::int64_t reply_latency_ns = 0;
   bool verbose = false;            // one line per link event on stderr
+  // If set, one CSV line per scan sent (for checks by other processes):
+  // sensor_time_ms,host_t_step0_ns,first_step,last_step,count,front_mm,value_sum
+  std::string truth_path;
 };
 
 // One scan as the emulator sent it, with its true host time.
