@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdlib>
+#include <new>
 #include <string>
 #include <thread>
 #include <vector>
@@ -17,6 +19,20 @@
 #include "slant/emulator/emulator.hpp"
 #include "slant/hokuyo/driver.hpp"
 #include "slant/sim/scenario.hpp"
+
+// Heap allocations made by this thread (the emulator's thread allocates freely).
+// (g++ cannot see that this replacement new and delete are a matched pair.)
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+namespace {
+thread_local long t_allocations = 0;
+}
+void* operator new(std::size_t n) {
+  ++t_allocations;
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
 
 using namespace slant;
 using namespace slant::hokuyo;
@@ -387,4 +403,33 @@ TEST_CASE("driver: a second program cannot open the same tty") {
   REQUIRE(a.open().status == IoStatus::kOk);
   const IoResult r = b.open();
   CHECK(r.status == IoStatus::kBusy);
+}
+
+TEST_CASE("driver: no heap allocation per scan while streaming") {
+  struct Counting : DriverListener {
+    long scans = 0;
+    std::uint64_t last_sum = 0;
+    void on_scan(const Scan& s) override {
+      ++scans;
+      last_sum = s.range_mm[540];
+    }
+  } counting;
+  const TempDir dir;
+  EmulatorConfig cfg = base_config();
+  cfg.pty_link = dir.link();
+  cfg.faults = parse_faults("corrupt=2e-5");  // rejections and resyncs on the way too
+  RunningEmulator emu(cfg);
+  HokuyoDriver d(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, counting);
+  drive(d, 1.0);
+  REQUIRE(d.streaming());
+  const long scans_before = counting.scans;
+  const long before = t_allocations;
+  drive(d, 2.0);
+  const long allocations = t_allocations - before;
+  CHECK(counting.scans - scans_before >= 50);
+  CHECK(allocations == 0);
+  // The counter does count.
+  const long b = t_allocations;
+  delete new int(1);
+  CHECK(t_allocations == b + 1);
 }
