@@ -430,6 +430,6 @@ TEST_CASE("driver: no heap allocation per scan while streaming") {
   CHECK(allocations == 0);
   // The counter does count.
   const long b = t_allocations;
-  delete new int(1);
+  ::operator delete(::operator new(16));  // a direct call, which cannot be elided
   CHECK(t_allocations == b + 1);
 }
