@@ -1,0 +1,96 @@
+"""Scores the runs of one scenario in every mode (uses metrics.py on the files)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import data, metrics
+
+
+@dataclass
+class Scenario:
+    name: str
+    path: Path
+    toml: dict
+    summary: str
+    gate: metrics.GateTruth | None
+    pillars: list
+    truth: dict | None = None  # truth CSV columns, once simulated
+    heading_ne: np.ndarray | None = None
+    to_gate_m: np.ndarray | None = None  # along-track distance to the gate centre per truth scan
+
+    @staticmethod
+    def load(path: Path) -> "Scenario":
+        toml = data.read_scenario(path)
+        gate = None
+        if "gate" in toml:
+            gate = metrics.GateTruth(np.array(toml["gate"]["left"], float), np.array(toml["gate"]["right"], float))
+        return Scenario(toml.get("name", path.stem), path, toml, data.scenario_summary(path), gate,
+                        metrics.pillar_objects(toml))
+
+    def set_truth(self, truth: dict) -> None:
+        self.truth = truth
+        pos = np.column_stack([truth["n"], truth["e"]])
+        self.heading_ne = metrics.headings(pos)
+        if self.gate is not None:
+            self.to_gate_m = metrics.along_track_to_gate_m(pos, self.heading_ne, self.gate)
+
+    def gate_pass_t_s(self) -> float | None:
+        if self.to_gate_m is None:
+            return None
+        behind = np.flatnonzero(self.to_gate_m < 0)
+        return float(self.truth["t_s"][behind[0]]) if len(behind) else None
+
+
+@dataclass
+class GateScore:
+    detection: metrics.Detection
+    candidates: metrics.CandidateStats
+
+
+@dataclass
+class RunScore:
+    height: dict
+    height_series: np.ndarray  # per truth scan, NaN where not valid or not processed
+    gate: GateScore | None
+    pillars: list = field(default_factory=list)  # [(pillar, match or None)]
+    final_gate: dict | None = None
+    boxes: int = 0
+
+
+def score_gate(sc: Scenario, replay: dict) -> GateScore | None:
+    if sc.gate is None:
+        return None
+    ti, ri = data.join_on_scan(sc.truth, replay)
+    found = replay["gate_found"][ri] > 0.5
+    right, wrong = metrics.right_and_wrong(found, replay["gate_n"][ri], replay["gate_e"][ri],
+                                           replay["gate_width_m"][ri], sc.gate)
+    to_gate = sc.to_gate_m[ti]
+    detection = metrics.first_right_gate(sc.truth["scan"][ti], sc.truth["t_s"][ti], right, to_gate)
+    cands = metrics.candidate_stats(replay["gate_candidates"][ri], found, replay["gate_n"][ri],
+                                    replay["gate_e"][ri], replay["gate_width_m"][ri], right, wrong, to_gate < 0)
+    return GateScore(detection, cands)
+
+
+def score_run(sc: Scenario, csv: Path, final: Path | None) -> RunScore:
+    replay = data.read_replay(csv)
+    ti, ri = data.join_on_scan(sc.truth, replay)
+    n = len(sc.truth["scan"])
+    height = np.full(n, np.nan)
+    valid = np.zeros(n, bool)
+    source = np.array(["none"] * n, dtype=object)
+    height[ti] = replay["height_m"][ri]
+    valid[ti] = replay["height_valid"][ri] > 0.5
+    source[ti] = replay["height_source"][ri]
+    height[~valid] = np.nan
+    stats = metrics.height_stats(sc.truth["hag_m"], height, valid, source)
+    score = RunScore(stats, height, score_gate(sc, replay))
+    if final is not None:
+        fin = data.read_final(final)
+        score.final_gate = fin.get("gate")
+        score.boxes = len(fin["boxes"])
+        score.pillars = [(p, metrics.match_pillar_box(fin["boxes"], p)) for p in sc.pillars]
+    return score

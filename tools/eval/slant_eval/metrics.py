@@ -1,0 +1,224 @@
+"""Scores one replay against its truth: pure functions over arrays, no I/O.
+
+Conventions: NED metres; a height is positive up; "horizontal" means north/east.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# A reported gate is the right one when its centre is this close to the truth
+# centre and its width this close to the truth width (the evaluation's definition).
+kRightGateCentreM = 0.5
+kRightGateWidthM = 0.6
+
+
+@dataclass
+class GateTruth:
+    left_ne: np.ndarray
+    right_ne: np.ndarray
+
+    @property
+    def centre_ne(self) -> np.ndarray:
+        return 0.5 * (self.left_ne + self.right_ne)
+
+    @property
+    def width_m(self) -> float:
+        return float(np.linalg.norm(self.right_ne - self.left_ne))
+
+
+def ground_height_m(ground: dict, n: float, e: float) -> float:
+    """Height of the ground plane above the datum at (n, e) (scenario.md; roughness ignored)."""
+    slope = math.radians(ground.get("slope_deg", 0.0))
+    direction = math.radians(ground.get("slope_dir_deg", 0.0))
+    return math.tan(slope) * (n * math.cos(direction) + e * math.sin(direction))
+
+
+# --- height ------------------------------------------------------------------
+
+
+def height_stats(truth_hag_m, height_m, valid, source) -> dict:
+    """Height error statistics over the valid scans, and over those whose height
+    came from the ground model below the aircraft (source "terrain").
+
+    truth_hag_m, height_m: per scan (height_m NaN where not valid); valid: bool;
+    source: per-scan strings. The valid fraction counts every truth scan.
+    """
+    truth_hag_m = np.asarray(truth_hag_m, float)
+    height_m = np.asarray(height_m, float)
+    valid = np.asarray(valid, bool) & np.isfinite(height_m)
+    source = np.asarray(source, dtype=object)
+    err = height_m - truth_hag_m
+    out = {"scans": int(len(truth_hag_m)), "valid_scans": int(valid.sum())}
+    out["valid_fraction"] = out["valid_scans"] / out["scans"] if out["scans"] else 0.0
+    out.update(_error_stats(err[valid], ""))
+    from_below = valid & (source == "terrain")
+    out.update(_error_stats(err[from_below], "terrain_"))
+    out["terrain_scans"] = int(from_below.sum())
+    shares = {}
+    for name in sorted(set(source[valid])):
+        shares[str(name)] = float(np.count_nonzero(source[valid] == name)) / max(1, int(valid.sum()))
+    out["source_share"] = shares
+    return out
+
+
+def _error_stats(err: np.ndarray, prefix: str) -> dict:
+    if len(err) == 0:
+        nan = float("nan")
+        return {prefix + k: nan for k in ("rmse_m", "max_m", "p95_m", "mean_m", "std_m")}
+    abs_err = np.abs(err)
+    return {
+        prefix + "rmse_m": float(np.sqrt(np.mean(err**2))),
+        prefix + "max_m": float(abs_err.max()),
+        prefix + "p95_m": float(np.percentile(abs_err, 95)),
+        prefix + "mean_m": float(err.mean()),
+        prefix + "std_m": float(err.std()),
+    }
+
+
+# --- gate ----------------------------------------------------------------------
+
+
+def right_and_wrong(found, gate_n, gate_e, width_m, truth: GateTruth):
+    """Per scan: (right, wrong) booleans. A scan without a gate is neither."""
+    found = np.asarray(found, bool)
+    centre = truth.centre_ne
+    off = np.hypot(np.asarray(gate_n, float) - centre[0], np.asarray(gate_e, float) - centre[1])
+    width_off = np.abs(np.asarray(width_m, float) - truth.width_m)
+    with np.errstate(invalid="ignore"):
+        right = found & (off <= kRightGateCentreM) & (width_off <= kRightGateWidthM)
+    wrong = found & ~right
+    return right, wrong
+
+
+def along_track_to_gate_m(pos_ne: np.ndarray, heading_ne: np.ndarray, truth: GateTruth) -> np.ndarray:
+    """Horizontal distance from the aircraft to the gate centre, negative once the
+    gate is behind (the gate centre lies behind the direction of travel)."""
+    to_gate = truth.centre_ne[None, :] - pos_ne
+    dist = np.hypot(to_gate[:, 0], to_gate[:, 1])
+    ahead = np.einsum("ij,ij->i", to_gate, heading_ne) >= 0.0
+    return np.where(ahead, dist, -dist)
+
+
+def headings(pos_ne: np.ndarray) -> np.ndarray:
+    """Unit direction of travel per row from successive positions (the last
+    row repeats the one before; a hover keeps the previous direction)."""
+    d = np.diff(pos_ne, axis=0)
+    if len(d) == 0:
+        return np.tile([1.0, 0.0], (len(pos_ne), 1))
+    d = np.vstack([d, d[-1:]])
+    norm = np.hypot(d[:, 0], d[:, 1])
+    out = np.zeros_like(d)
+    last = np.array([1.0, 0.0])
+    for i in range(len(d)):
+        if norm[i] > 1e-6:
+            last = d[i] / norm[i]
+        out[i] = last
+    return out
+
+
+@dataclass
+class Detection:
+    found: bool = False
+    scan: int = -1
+    t_s: float = float("nan")
+    distance_m: float = float("nan")  # to the true gate centre, negative once passed
+
+
+def first_right_gate(scan, t_s, right, distance_to_gate_m) -> Detection:
+    idx = np.flatnonzero(np.asarray(right, bool))
+    if len(idx) == 0:
+        return Detection()
+    i = int(idx[0])
+    return Detection(True, int(scan[i]), float(t_s[i]), float(distance_to_gate_m[i]))
+
+
+@dataclass
+class CandidateStats:
+    peak_per_scan: int = 0  # most candidates in one scan
+    appeared_lower_bound: int = 0  # sum of the per-scan increases of the candidate count
+    distinct_chosen: int = 0  # distinct gates ever reported
+    wrong_chosen_before_right: int = 0  # distinct wrong gates reported before the first right one
+    wrong_scans: int = 0
+    wrong_scans_before_passing: int = 0
+    chosen: list = field(default_factory=list)  # [centre_n, centre_e, width, right]
+
+
+def candidate_stats(candidates, found, gate_n, gate_e, width_m, right, wrong, passed) -> CandidateStats:
+    """What the replay CSV tells about the candidates of a flight.
+
+    Distinct reported gates are told apart by their centre (0.5 m) and width
+    (0.6 m), following each as its boxes grow. The CSV has only the number of
+    candidates per scan, not which they are: the candidates over the flight are
+    bounded from below by the sum of the increases of that number.
+    """
+    cand = np.nan_to_num(np.asarray(candidates, float)).astype(int)
+    s = CandidateStats()
+    s.peak_per_scan = int(cand.max()) if len(cand) else 0
+    s.appeared_lower_bound = int(np.clip(np.diff(np.concatenate([[0], cand])), 0, None).sum())
+    right = np.asarray(right, bool)
+    wrong = np.asarray(wrong, bool)
+    s.wrong_scans = int(wrong.sum())
+    s.wrong_scans_before_passing = int((wrong & ~np.asarray(passed, bool)).sum())
+    seen_right = False
+    for i in np.flatnonzero(np.asarray(found, bool)):
+        g = np.array([gate_n[i], gate_e[i], width_m[i]], float)
+        match = None
+        for c in s.chosen:
+            if math.hypot(c[0] - g[0], c[1] - g[1]) <= kRightGateCentreM and abs(c[2] - g[2]) <= kRightGateWidthM:
+                match = c
+                break
+        if match is None:
+            s.chosen.append([g[0], g[1], g[2], bool(right[i])])
+            if not right[i] and not seen_right:
+                s.wrong_chosen_before_right += 1
+        else:
+            match[0], match[1], match[2] = g
+        seen_right = seen_right or bool(right[i])
+    s.distinct_chosen = len(s.chosen)
+    return s
+
+
+# --- pillars (the paper's Table 1) ---------------------------------------------
+
+
+def pillar_objects(scenario: dict) -> list:
+    """The gate's pillars: the 'box' objects standing at the [gate] left/right points."""
+    gate = scenario.get("gate")
+    if not gate:
+        return []
+    out = []
+    for key in ("left", "right"):
+        ne = np.array(gate[key], float)
+        for obj in scenario.get("object", []):
+            if obj.get("kind", "box") == "box" and np.allclose(obj.get("center", [0.0, -3.0]), ne, atol=1e-6):
+                size = np.array(obj.get("size", [0.1, 0.1, 6.0]), float)
+                ground_m = ground_height_m(scenario.get("ground", {}), ne[0], ne[1])
+                base_m = float(obj.get("base_m", 0.0))
+                out.append({"name": key, "centre_ne": ne, "size": size, "ground_m": ground_m, "base_m": base_m})
+                break
+    return out
+
+
+def match_pillar_box(boxes: list, pillar: dict, radius_m: float = 1.0) -> dict | None:
+    """The box with the most hits whose centroid is within radius_m (horizontally)
+    of the pillar; also how many boxes lie there (a pillar split into pieces)."""
+    near = [b for b in boxes
+            if b["hits"] > 0 and math.hypot(b["centroid"][0] - pillar["centre_ne"][0],
+                                            b["centroid"][1] - pillar["centre_ne"][1]) <= radius_m]
+    if not near:
+        return None
+    best = max(near, key=lambda b: b["hits"])
+    lo, hi = np.array(best["min"], float), np.array(best["max"], float)
+    c = np.array(best["centroid"], float)
+    return {
+        "centroid": c,
+        "size": hi - lo,
+        "bottom_above_ground_m": float(-hi[2] - pillar["ground_m"]),  # d is down: the bottom is max d
+        "horizontal_error_m": float(math.hypot(c[0] - pillar["centre_ne"][0], c[1] - pillar["centre_ne"][1])),
+        "hits": int(best["hits"]),
+        "pieces": len(near),
+    }

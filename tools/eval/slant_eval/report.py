@@ -1,0 +1,423 @@
+"""The report: the targets of issues 3 and 7 per mode, the tables and the figures."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import configs
+
+PASS, FAIL, NOT_MEASURED = "PASS", "FAIL", "not measured"
+DECOY_SCENARIOS = ("imav2010-clutter", "decoys-side", "decoys-behind")
+
+
+@dataclass
+class Context:
+    quick: bool
+    scenarios: dict
+    modes: dict
+    scores: dict  # (scenario, mode) -> RunScore
+    sweeps: dict  # scenario -> mode -> [(k, CandidateStats, Detection)]
+    thresholds: list
+    speed: dict
+    speed_name: str
+    calibration: dict | None
+    figures: dict
+    errors: list
+    elapsed_s: float
+    repo: Path
+
+
+def fmt(x, digits=2, unit="") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "—"
+    return f"{x:.{digits}f}{unit}"
+
+
+# --- the numbers the targets read ------------------------------------------------
+
+
+def _height(ctx, name, mode, key):
+    s = ctx.scores.get((name, mode))
+    return s.height[key] if s else float("nan")
+
+
+def _detection(ctx, name, mode, hits=None):
+    """Distance ahead at the first right gate: at a hit threshold from the sweep, or the mode's own setting."""
+    if hits is not None:
+        for k, _, det in ctx.sweeps.get(name, {}).get(mode, []):
+            if k == hits:
+                return det
+        return None
+    s = ctx.scores.get((name, mode))
+    return s.gate.detection if s and s.gate else None
+
+
+def _pillar_error(ctx, name, mode):
+    s = ctx.scores.get((name, mode))
+    if not s or not s.pillars:
+        return None
+    errs = [m["horizontal_error_m"] if m else float("inf") for _, m in s.pillars]
+    return max(errs)
+
+
+def _wrong_scans(ctx, name, mode):
+    s = ctx.scores.get((name, mode))
+    return s.gate.candidates.wrong_scans if s and s.gate else None
+
+
+def parse_calibration(text: str) -> dict:
+    """kappa_deg / roll_deg from slant-calibrate's TOML lines (cli.md)."""
+    out = {}
+    for key in ("kappa_deg", "roll_deg"):
+        m = re.search(rf"^\s*{key}\s*=\s*([-+0-9.eE]+)", text, re.M)
+        if m:
+            out[key] = float(m.group(1))
+    return out
+
+
+def targets(ctx) -> list:
+    """[(issue, what, paper reported, target, {mode: (value text, status)})]."""
+    rows = []
+
+    def row(issue, what, paper, target, measure):
+        rows.append((issue, what, paper, target, {m: measure(m) for m in ctx.modes}))
+
+    def at_most(value, limit, digits=3, unit=" m"):
+        if value is None or not math.isfinite(value):
+            return ("no value" if value is not None else "—", FAIL if value is not None else NOT_MEASURED)
+        return (fmt(value, digits, unit), PASS if value <= limit else FAIL)
+
+    def has(*names):
+        return all(n in ctx.scenarios for n in names)
+
+    def need(names, f):
+        return (lambda m: f(m)) if has(*names) else (lambda m: ("—", NOT_MEASURED))
+
+    def detected(det, limit):
+        if det is None:
+            return ("—", NOT_MEASURED)
+        if not det.found:
+            return ("never right", FAIL)
+        return (fmt(det.distance_m, 2, " m"), PASS if det.distance_m >= limit else FAIL)
+
+    def wrong_total(m):
+        parts = [(n, _wrong_scans(ctx, n, m)) for n in DECOY_SCENARIOS if n in ctx.scenarios]
+        if not parts or any(v is None for _, v in parts):
+            return ("—", NOT_MEASURED)
+        total = sum(v for _, v in parts)
+        detail = ", ".join(f"{n} {v}" for n, v in parts)
+        return (f"{total} scans ({detail})", PASS if total == 0 else FAIL)
+
+    def speed(m):
+        s = ctx.speed.get(m)
+        if not s:
+            return ("—", NOT_MEASURED)
+        text = f"{s['scans_per_s_wall']:,.0f} scans/s wall ({s['scans_per_s_cpu']:,.0f} per CPU-second)"
+        return (text, PASS if s["scans_per_s_wall"] >= 20000 else FAIL)
+
+    def calibration(_m):
+        c = ctx.calibration
+        if c is None:
+            return ("—", NOT_MEASURED)
+        if "error" in c:
+            return (c["error"], NOT_MEASURED)
+        k, r = c.get("kappa_deg"), c.get("roll_deg")
+        if k is None or r is None:
+            return ("kappa_deg / roll_deg missing in the output", FAIL)
+        ok = abs(k - 13.5) <= 0.1 and abs(r) <= 0.1
+        return (f"kappa {k:.2f}° (truth 13.50), roll {r:.2f}° (truth 0.00)", PASS if ok else FAIL)
+
+    flat = "imav2010"
+    row(3, "height RMSE, flat, paper-level noise (imav2010)", "σ ≈ 0.15 m (sim)", "≤ 0.05 m",
+        need([flat], lambda m: at_most(_height(ctx, flat, m, "rmse_m"), 0.05)))
+    row(3, "height max error (imav2010)", "≈ 0.5 m (sim)", "≤ 0.15 m",
+        need([flat], lambda m: at_most(_height(ctx, flat, m, "max_m"), 0.15)))
+    row(3, "gate detected ahead, hit threshold 20, 3 m, 5 m/s (imav2010)", "11 m", "≥ 11 m",
+        need([flat], lambda m: detected(_detection(ctx, flat, m, hits=20), 11.0)))
+    row(3, "wrong gate ever reported, clutter scenario (imav2010-clutter, scans)", "5–10 candidates", "none",
+        need(["imav2010-clutter"], lambda m: (lambda v: (f"{v} scans", PASS if v == 0 else FAIL))(
+            _wrong_scans(ctx, "imav2010-clutter", m))))
+    row(3, "pillar centroid error, horizontal (imav2010, worse pillar)", "0.02 m", "≤ 0.05 m",
+        need([flat], lambda m: at_most(_pillar_error(ctx, flat, m), 0.05)))
+    row(3, f"replay speed, one core (timed replay: {ctx.speed_name})", "—", "≥ 20 000 scans/s", speed)
+
+    def flat7(m):
+        rmse, mx = _height(ctx, flat, m, "rmse_m"), _height(ctx, flat, m, "max_m")
+        ok = math.isfinite(rmse) and rmse <= 0.03 and mx <= 0.10
+        return (f"{fmt(rmse, 3)} m, max {fmt(mx, 3)} m", PASS if ok else FAIL)
+
+    def slopes(m):
+        vals = {n: _height(ctx, n, m, "rmse_m") for n in ("slope", "slope-down")}
+        worst = max(vals.values())
+        text = f"{fmt(worst, 3)} m (" + ", ".join(f"{n} {fmt(v, 3)}" for n, v in vals.items()) + ")"
+        return (text, PASS if math.isfinite(worst) and worst <= 0.10 else FAIL)
+
+    row(7, "height RMSE, flat, paper-level noise 0.5° (imav2010)", "≈ 0.10 m", "≤ 0.03 m, max ≤ 0.10 m",
+        need([flat], flat7))
+    row(7, "height RMSE, ground sloping ±5° (slope, slope-down; the worse)", "≈ 1–2 m", "≤ 0.10 m",
+        need(["slope", "slope-down"], slopes))
+    row(7, "height RMSE, heavy noise: 2° attitude, 3 cm range, 5 % dropout (heavy-noise)", "≈ 0.4 m", "≤ 0.15 m",
+        need(["heavy-noise"], lambda m: at_most(_height(ctx, "heavy-noise", m, "rmse_m"), 0.15)))
+    row(7, "gate confirmed ahead, 3 m, 5 m/s, κ 12° (imav2010; first scan reporting the right gate)",
+        "≈ 10–11 m", "≥ 12.5 m", need([flat], lambda m: detected(_detection(ctx, flat, m), 12.5)))
+    row(7, "scans with a wrong gate reported, scenarios with decoys", "many", "0",
+        need(["imav2010-clutter"], wrong_total))
+    row(7, "pillar centroid error, horizontal (imav2010, worse pillar)", "≈ 0.05 m", "≤ 0.03 m",
+        need([flat], lambda m: at_most(_pillar_error(ctx, flat, m), 0.03)))
+    row(7, "calibration: κ off by 1.5°, mount roll off by 1° (calibration-flat)", "—", "both within 0.1°",
+        calibration)
+    return rows
+
+
+# --- output -------------------------------------------------------------------------
+
+
+def _git(repo, *args):
+    try:
+        return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True,
+                              timeout=10).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+
+
+def _table(header, rows) -> list:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return lines + [""]
+
+
+def targets_table(ctx, rows, issue) -> list:
+    header = ["what", "the paper", "target"] + [f"{m}" for m in ctx.modes]
+    body = []
+    for iss, what, paper, target, per_mode in rows:
+        if iss != issue:
+            continue
+        body.append([what, paper, target] + [f"{v} **{s}**" if s != NOT_MEASURED else f"{v} ({s})"
+                                              for v, s in (per_mode[m] for m in ctx.modes)])
+    return _table(header, body)
+
+
+def _img(ctx, key, alt):
+    path = ctx.figures.get(key)
+    return [f"![{alt}]({Path(path).name})", ""] if path else [f"*({alt}: not drawn)*", ""]
+
+
+def markdown(ctx, rows) -> str:
+    L = []
+    commit = _git(ctx.repo, "rev-parse", "--short", "HEAD")
+    dirty = _git(ctx.repo, "status", "--porcelain", "--untracked-files=no", "--", "src", "include", "apps",
+                 "drivers", "tools/sim")
+    L += ["# slant — evaluation against the paper (Krause 2012)", ""]
+    L += [f"Generated by `tools/eval/run.py{' --quick' if ctx.quick else ''}` (`make eval`) at commit `{commit}`"
+          + (" with uncommitted changes in the code under test" if dirty else "")
+          + f", in {ctx.elapsed_s:.0f} s. Every number below is measured by that run: the simulator "
+          "(`slant-sim`) writes the recording and the truth, the real onboard code (`slant-replay`) "
+          "processes it, and the script compares the two. Regenerate it rather than edit it.", ""]
+    if ctx.errors:
+        L += ["**Problems in this run** (the affected numbers are missing):", ""]
+        L += [f"- {e}" for e in ctx.errors] + [""]
+    L += ["## Modes", ""]
+    for mode, path in ctx.modes.items():
+        with open(path, "rb") as f:
+            tables = tomllib.load(f)
+        settings = [f"`{t}.{k} = {configs.dump({t: {k: v}}).splitlines()[1].split(' = ', 1)[1]}`"
+                    for t, keys in tables.items() for k, v in keys.items()]
+        L.append(f"- **{mode}** — `tools/eval/{Path(path).name}`: "
+                 + (", ".join(settings) if settings else "no settings: the defaults of the code under test."))
+    ours = {n: ctx.scores[(n, "ours")].height["source_share"] for n in ctx.scenarios if (n, "ours") in ctx.scores}
+    uses_terrain = any("terrain" in s for s in ours.values())
+    L += ["", f"At this commit the defaults {'take' if uses_terrain else 'do not take'} the height from the "
+          "ground model" + ("." if uses_terrain else ": the mode **terrain** shows the ground-model height "
+                            "on top of the defaults; it disappears from the report once the defaults use it."), ""]
+    L += ["## Scenarios", ""]
+    L += _table(["scenario", "scans", "what it is"],
+                [[f"`{n}`", len(sc.truth["scan"]), sc.summary] for n, sc in ctx.scenarios.items()])
+
+    L += ["## Targets", "", "Measured on the scenarios named in each row; **PASS**/**FAIL** against the "
+          "target of the issue. A wrong gate is a reported gate whose centre is more than 0.5 m from the true "
+          "gate centre or whose width is off by more than 0.6 m. Distances to the gate are horizontal, from "
+          "the true aircraft position to the true gate centre.", "", "### Issue 3 (the paper's method, built)", ""]
+    L += targets_table(ctx, rows, 3)
+    L += ["### Issue 7 (beyond the paper)", ""]
+    L += targets_table(ctx, rows, 7)
+    L += ["The replay outputs no gate-tracker state yet, so \"confirmed\" is measured as the first scan that "
+          "reports the right gate.", ""]
+
+    L += ["## Height above ground (paper Figs. 7 and 8)", "",
+          "Error = estimate − true height of the body origin above the ground directly below. "
+          "**all valid**: every scan with a valid height; **from below**: only the scans whose height came "
+          "from the ground model under the aircraft (`height_source` = terrain), the rest being the per-scan "
+          "median of the ground ahead (`scan`) or the filter's prediction (`predicted`). Valid % counts every "
+          "scan of the flight. The paper reports σ ≈ 0.15 m and max ≈ 0.5 m in simulation.", ""]
+    body = []
+    for n in ctx.scenarios:
+        for m in ctx.modes:
+            s = ctx.scores.get((n, m))
+            if not s:
+                body.append([n, m] + ["—"] * 9)
+                continue
+            h = s.height
+            share = ", ".join(f"{k} {100 * v:.0f} %" for k, v in h["source_share"].items())
+            body.append([n, m, f"{100 * h['valid_fraction']:.1f}", fmt(h["rmse_m"], 3), fmt(h["max_m"], 3),
+                         fmt(h["p95_m"], 3), fmt(h["mean_m"], 3), fmt(h["std_m"], 3),
+                         fmt(h["terrain_rmse_m"], 3), fmt(h["terrain_max_m"], 3), share or "—"])
+    L += _table(["scenario", "mode", "valid %", "RMSE all valid [m]", "max [m]", "p95 [m]", "mean [m]",
+                 "σ [m]", "RMSE from below [m]", "max from below [m]", "height source"], body)
+    for n in ctx.scenarios:
+        L += [f"### {n}", ""] + _img(ctx, f"height-{n}", f"height, {n}")
+
+    L += ["## Pillar boxes vs truth (paper Table 1)", "",
+          "For each true pillar (0.1 × 0.1 × 6 m at the scenario's `[gate]` points) the box with the most hits "
+          "whose centroid lies within 1 m of it, from `--final`. Size is north × east × height; the bottom is "
+          "its height above the ground at the pillar; pieces = boxes within 1 m (a pillar split in several). "
+          "The paper's simulated pillar: centroid (0.02, −3, −2.4), box 0.07 × 0.5 × 3.6 m, bottom 0.15 m.", ""]
+    body = []
+    for n, sc in ctx.scenarios.items():
+        for m in ctx.modes:
+            s = ctx.scores.get((n, m))
+            if not s:
+                continue
+            for pillar, match in s.pillars:
+                truth = (f"({pillar['centre_ne'][0]:.2f}, {pillar['centre_ne'][1]:.2f}, "
+                         f"{-(pillar['ground_m'] + pillar['base_m'] + pillar['size'][2] / 2):.2f})")
+                if match is None:
+                    body.append([n, m, pillar["name"], truth, "no box", "", "", "", "", ""])
+                    continue
+                c, sz = match["centroid"], match["size"]
+                body.append([n, m, pillar["name"], truth, f"({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f})",
+                             fmt(match["horizontal_error_m"], 3), f"{sz[0]:.2f} × {sz[1]:.2f} × {sz[2]:.2f}",
+                             fmt(match["bottom_above_ground_m"], 2), match["hits"], match["pieces"]])
+    L += _table(["scenario", "mode", "pillar", "truth centre (n, e, d)", "box centroid (n, e, d)",
+                 "horizontal error [m]", "box size [m]", "bottom above ground [m]", "hits", "pieces"], body)
+
+    L += ["## Gate", "",
+          "Per scenario and mode at the mode's own settings: the first scan that reports the right gate and "
+          "the distance to the gate then (negative: only after passing it); scans reporting a wrong gate, in "
+          "all and before the aircraft passes the gate; distinct gates reported over the flight; the gate at "
+          "the end.", ""]
+    body = []
+    for n, sc in ctx.scenarios.items():
+        for m in ctx.modes:
+            s = ctx.scores.get((n, m))
+            if not s or not s.gate:
+                continue
+            d, c = s.gate.detection, s.gate.candidates
+            g = s.final_gate
+            final = (f"({g['center'][0]:.2f}, {g['center'][1]:.2f}) w {g['width_m']:.2f} m, {g['hits']} hits"
+                     if g else "none")
+            body.append([n, m, f"{d.t_s:.2f} s" if d.found else "never", fmt(d.distance_m, 1),
+                         c.wrong_scans, c.wrong_scans_before_passing, c.distinct_chosen,
+                         c.wrong_chosen_before_right, c.peak_per_scan, final])
+    L += _table(["scenario", "mode", "first right gate", "distance ahead [m]", "wrong-gate scans",
+                 "… before passing", "distinct gates reported", "wrong ones before the right one",
+                 "most candidates in one scan", "gate at the end"], body)
+
+    L += ["## Gate candidates vs hit threshold (paper Fig. 11)", "",
+          f"Replays with `[gate] min_hits = k` on top of each mode, k = {', '.join(map(str, ctx.thresholds))}. "
+          "The paper: 259 candidates over a flight without a threshold, 5 with 12 hits (the real gate found "
+          "first), 5–10 with 20. The replay's CSV gives only the number of candidates per scan, not which they "
+          "are, so the candidates over the flight are shown as a lower bound (the sum of the per-scan increases "
+          "of that number) next to the most in one scan; the wrong gates before the right one are the distinct "
+          "gates actually reported.", ""]
+    L += _img(ctx, "candidates", "gate candidates vs hit threshold")
+    L += ["## Detection distance vs hit threshold (paper Fig. 12)", "",
+          "Distance to the true gate centre at the first scan reporting the right gate. The paper: ≈ 15 m with "
+          "few hits, 11 m at 20 hits (3 m, 5 m/s), ≈ 8–9 m at 40.", ""]
+    L += _img(ctx, "detection", "detection distance vs hit threshold")
+    for n, modes in ctx.sweeps.items():
+        body = []
+        for m, rows_ in modes.items():
+            for k, cs, det in rows_:
+                body.append([m, k, cs.appeared_lower_bound, cs.peak_per_scan, cs.distinct_chosen,
+                             cs.wrong_chosen_before_right, cs.wrong_scans, fmt(det.distance_m, 1) if det.found else
+                             "never"])
+        L += [f"<details><summary>{n}: the numbers</summary>", ""]
+        L += _table(["mode", "hit threshold", "candidates appeared (≥)", "most in one scan",
+                     "distinct gates reported", "wrong before right", "wrong-gate scans", "detected at [m]"], body)
+        L += ["</details>", ""]
+
+    L += ["## Point cloud, boxes and gate (paper Fig. 10)", "",
+          "Ground points grey, obstacle points red (subsampled), boxes blue, the chosen gate at the end green, "
+          "the true pillars black squares and the true gate centre a black cross.", ""]
+    for n in ctx.scenarios:
+        if f"scene-{n}" in ctx.figures:
+            L += [f"### {n}", ""] + _img(ctx, f"scene-{n}", f"scene, {n}")
+
+    L += ["## Replay speed", ""]
+    if ctx.speed:
+        L += [f"Wall clock of `slant-replay` (no output files) over {ctx.speed_name}, best of 3, on the shared "
+              "2-core development machine while others build: an indication, not a benchmark.", ""]
+        L += _table(["mode", "scans", "wall [s]", "scans/s (wall)", "CPU [s]", "scans/s (CPU)"],
+                    [[m, s["scans"], fmt(s["wall_s"], 3), f"{s['scans_per_s_wall']:,.0f}", fmt(s["cpu_s"], 3),
+                      f"{s['scans_per_s_cpu']:,.0f}"] for m, s in ctx.speed.items()])
+    else:
+        L += ["Not measured in this run.", ""]
+
+    L += ["## Not measurable from the replay's outputs yet", "",
+          "- **Candidates over a flight (Fig. 11, the paper's 259):** the CSV carries `gate_candidates` per scan "
+          "but not the candidates' identities. A per-scan list of the listed candidates (`Gate::listed`: "
+          "`left_id`, `right_id`, `hits`), e.g. a `slant-replay --candidates OUT.csv` with one row per scan "
+          "and candidate, would let the evaluation count the distinct pairs exactly.",
+          "- **Gate tracker state** (tentative / confirmed / passed), confidence, normal and fly-through "
+          "waypoint: not in the CSV or `--final`; the issue-7 \"confirmed ahead\" row uses the first right "
+          "gate instead.",
+          "- **Pillar core vs what hangs on it** (issue 7): `--final` has one box per cluster; a pillar-core "
+          "centroid separate from flags and wires would need its own field.", ""]
+    return "\n".join(L)
+
+
+def console(ctx, rows) -> str:
+    """The targets as plain text, for the terminal and the ctest log."""
+    out = []
+    for issue in (3, 7):
+        out.append(f"issue {issue} targets:")
+        for iss, what, paper, target, per_mode in rows:
+            if iss == issue:
+                cells = "; ".join(f"{m}: {v} [{s}]" for m, (v, s) in per_mode.items())
+                out.append(f"  {what} (target {target}): {cells}")
+    for (n, m), s in ctx.scores.items():
+        h = s.height
+        det = s.gate.detection if s.gate else None
+        out.append(f"{n} {m}: valid {100 * h['valid_fraction']:.1f} %, RMSE {fmt(h['rmse_m'], 3)} m, "
+                   f"max {fmt(h['max_m'], 3)} m, p95 {fmt(h['p95_m'], 3)} m; gate "
+                   + (f"right at {det.distance_m:.1f} m" if det and det.found else "never right"))
+    return "\n".join(out)
+
+
+def summary(ctx, rows) -> dict:
+    """The numbers as JSON (summary.json), for scripts and the ctest."""
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, (np.floating, np.integer)):
+            return clean(x.item())
+        return x
+
+    runs = {}
+    for (n, m), s in ctx.scores.items():
+        entry = {"height": {k: clean(v) for k, v in s.height.items()}, "boxes": s.boxes}
+        if s.gate:
+            d, c = s.gate.detection, s.gate.candidates
+            entry["gate"] = {"detected": d.found, "distance_m": clean(d.distance_m), "t_s": clean(d.t_s),
+                             "wrong_scans": c.wrong_scans, "distinct_chosen": c.distinct_chosen}
+        entry["pillars"] = [{"name": p["name"], "horizontal_error_m": clean(mm["horizontal_error_m"]) if mm else None}
+                            for p, mm in s.pillars]
+        runs[f"{n}/{m}"] = entry
+    sweeps = {n: {m: [{"hits": k, "appeared_lower_bound": cs.appeared_lower_bound, "peak": cs.peak_per_scan,
+                       "wrong_before_right": cs.wrong_chosen_before_right,
+                       "distance_m": clean(det.distance_m)} for k, cs, det in r] for m, r in modes.items()}
+              for n, modes in ctx.sweeps.items()}
+    return {
+        "quick": ctx.quick, "modes": list(ctx.modes), "scenarios": list(ctx.scenarios), "runs": runs,
+        "sweeps": sweeps, "speed": ctx.speed, "errors": ctx.errors,
+        "targets": [{"issue": i, "what": w, "target": t, "modes": {m: {"value": v, "status": s}
+                                                                    for m, (v, s) in pm.items()}}
+                    for i, w, _, t, pm in rows],
+    }
