@@ -1,7 +1,10 @@
 // The driver against the emulator, end to end over a real pseudo-terminal and
 // real loopback TCP: scans match what the emulator sent, times match its truth,
 // and every fault the emulator injects is named and recovered from.
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <poll.h>
+#include <sys/socket.h>
 #include <stdlib.h>
 #include <unistd.h>
 
@@ -432,4 +435,47 @@ TEST_CASE("driver: no heap allocation per scan while streaming") {
   const long b = t_allocations;
   ::operator delete(::operator new(16));  // a direct call, which cannot be elided
   CHECK(t_allocations == b + 1);
+}
+
+TEST_CASE("emulator: navigation goes out as MAVLink v2 over UDP at the scenario's rate") {
+  const int sock = ::socket(AF_INET, SOCK_DGRAM, 0);
+  REQUIRE(sock >= 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  REQUIRE(::bind(sock, reinterpret_cast<sockaddr*>(&addr), sizeof addr) == 0);
+  socklen_t len = sizeof addr;
+  ::getsockname(sock, reinterpret_cast<sockaddr*>(&addr), &len);
+  const TempDir dir;
+  EmulatorConfig cfg = base_config();
+  cfg.pty_link = dir.link();
+  cfg.nav_udp = "127.0.0.1:" + std::to_string(ntohs(addr.sin_port));
+  long heartbeats = 0, attitudes = 0, positions = 0, other = 0;
+  {
+    RunningEmulator emu(cfg);
+    const std::int64_t end = monotonic_ns() + 1'000'000'000;
+    while (monotonic_ns() < end) {
+      pollfd p{sock, POLLIN, 0};
+      if (::poll(&p, 1, 50) <= 0) continue;
+      unsigned char buf[300];
+      const ssize_t n = ::recv(sock, buf, sizeof buf, 0);
+      // MAVLink v2: 0xFD, len, incompat, compat, seq, sysid, compid, msgid (3 bytes LE).
+      if (n < 12 || buf[0] != 0xFD || buf[5] != 1 || buf[6] != 1) {
+        ++other;
+        continue;
+      }
+      const unsigned msgid = buf[7] | (buf[8] << 8) | (buf[9] << 16);
+      if (msgid == 0) ++heartbeats;
+      else if (msgid == 30) ++attitudes;
+      else if (msgid == 32) ++positions;
+      else ++other;
+    }
+  }
+  ::close(sock);
+  INFO("heartbeats " << heartbeats << " attitude " << attitudes << " position " << positions);
+  CHECK(heartbeats >= 1);
+  CHECK(attitudes >= 40);  // 50 Hz in imav2010.toml, 1 s, generous
+  CHECK(attitudes <= 55);
+  CHECK(positions == Approx(attitudes).margin(1));
+  CHECK(other == 0);
 }

@@ -20,7 +20,7 @@ int main(int argc, char** argv) {
   CLI::App app{"A simulated Hokuyo UTM-30LX speaking SCIP 2.0 on a pseudo-terminal or TCP, "
                "in real time, with the simulated navigation as MAVLink over UDP."};
   std::string scenario_path, pty, tcp, nav_udp, faults, truth;
-  double drift_ppm = 0.0, duration_s = 0.0;
+  double drift_ppm = 0.0, duration_s = 0.0, latency_ms = 0.0;
   bool verbose = false;
   app.add_option("scenario", scenario_path, "Scenario file (TOML)")->required();
   auto* pty_opt = app.add_option("--pty", pty, "Serve on a pseudo-terminal; LINK becomes a symlink to it");
@@ -32,6 +32,10 @@ int main(int argc, char** argv) {
                  "corrupt=RATE, seed=N, tm-mode (T, D in seconds)");
   auto* drift_opt =
       app.add_option("--drift-ppm", drift_ppm, "Sensor clock rate error (overrides the scenario)");
+  app.add_option("--reply-latency-ms", latency_ms,
+                 "Answer commands this late; a second command of the same type sent before "
+                 "the answer is refused with 0B (default 0: at once)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--duration", duration_s, "Stop after this many seconds (default: run until killed)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--truth", truth,
@@ -63,6 +67,7 @@ int main(int argc, char** argv) {
   if (*drift_opt) cfg.drift_ppm = drift_ppm;
   cfg.verbose = verbose;
   cfg.truth_path = truth;
+  cfg.reply_latency_ns = static_cast<std::int64_t>(latency_ms * 1e6);
   try {
     cfg.scenario = slant::sim::load_scenario(scenario_path);
     slant::emulator::Emulator emulator(std::move(cfg));
