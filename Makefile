@@ -9,7 +9,8 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev catch2 libcli11-dev libtomlplusplus-dev zlib1g-dev \
   libbenchmark-dev python3 python3-venv
 
-.PHONY: deps build test demo clean
+.PHONY: deps build test demo clean cross-deps cross-test cross-test-aarch64 cross-test-armhf \
+  bench fuzz fuzz-deps sanitize sanitize-thread
 
 deps: $(VENV)/.stamp
 	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
@@ -40,3 +41,65 @@ demo: build
 
 clean:
 	rm -rf $(BUILD)
+
+# --- embedded: cross builds under qemu, benchmarks, fuzzing, sanitizers (issue 6)
+CROSS_PACKAGES := g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user qemu-user-binfmt \
+  zlib1g-dev:arm64 libtomlplusplus-dev:arm64 zlib1g-dev:armhf libtomlplusplus-dev:armhf
+FUZZ_PACKAGES  := clang-14 libclang-rt-14-dev
+BENCH_PACKAGES := valgrind
+
+# Installs what is missing, like `deps` (apt-get, idempotent); the target
+# architectures are added to dpkg first.
+cross-deps: deps
+	@added=; for a in arm64 armhf; do \
+	  dpkg --print-foreign-architectures | grep -qx $$a || { $(SUDO) dpkg --add-architecture $$a; added=1; }; \
+	done; \
+	missing=$$(for p in $(CROSS_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing$$added" ]; then \
+	  echo "cross-deps: installing$$(echo $$missing | sed 's/^/ /')"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	$(SUDO) ./cmake/toolchains/qemu-binfmt.sh aarch64 arm
+
+# Cross-builds everything and runs the whole ctest suite on the ARM binaries
+# under qemu-user (build-aarch64/, build-armhf/).
+cross-test: cross-test-aarch64 cross-test-armhf
+cross-test-aarch64 cross-test-armhf: cross-test-%: cross-deps
+	cmake --preset $*
+	cmake --build --preset $* -j $(JOBS)
+	ctest --preset $* -j $(JOBS)
+
+# Benchmarks on the host build, instruction counts under callgrind, one table.
+bench: build
+	@missing=$$(for p in $(BENCH_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+	./bench/run.sh $(BUILD)
+
+# libFuzzer targets (clang, ASan + UBSan) in build-fuzz/, each given a short smoke run.
+fuzz-deps: deps
+	@missing=$$(for p in $(FUZZ_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "fuzz-deps: installing$$(echo $$missing | sed 's/^/ /')"; \
+	  $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+fuzz: fuzz-deps
+	cmake --preset fuzz
+	cmake --build --preset fuzz -j $(JOBS)
+	./fuzz/smoke.sh build-fuzz
+
+# The whole ctest suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/),
+# and under ThreadSanitizer (build-tsan/).
+sanitize: deps
+	cmake --preset asan
+	cmake --build --preset asan -j $(JOBS)
+	ctest --preset asan -j $(JOBS)
+sanitize-thread: deps
+	cmake --preset tsan
+	cmake --build --preset tsan -j $(JOBS)
+	ctest --preset tsan -j $(JOBS)
+# --- end embedded

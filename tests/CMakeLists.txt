@@ -83,3 +83,8 @@ if(TARGET slant-sim)
   add_dependencies(test_sim_cli slant-sim)
 endif()
 # --- end sim
+
+# --- embedded
+# Zero heap allocations per scan / datagram once warm (global new and malloc counted).
+slant_test(test_alloc LIBS slant::onboard slant::sim)
+# --- end embedded
