@@ -11,6 +11,7 @@ time sync, so it is built with tsync=False; its timestamps are compared raw
 """
 import csv
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -109,6 +110,7 @@ def main():
     finally:
         proc.terminate()
         proc.wait(timeout=5)
+        shutil.rmtree(workdir, ignore_errors=True)
 
 
 if __name__ == "__main__":
