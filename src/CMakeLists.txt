@@ -6,6 +6,7 @@ add_library(slant_core
   ground.cpp
   boxes.cpp
   gate.cpp
+  gate_tracker.cpp
   nav_buffer.cpp
   terrain.cpp
   height_filter.cpp

@@ -28,6 +28,98 @@ double horizontal_distance(const Box& b, const Eigen::Vector3d& p) {
 }
 }  // namespace
 
+namespace {
+// Adds hits to the column of (n, e), making room by dropping the column with
+// the fewest hits when all are in use.
+void add_to_column(Box& b, const BoxColumn& add) {
+  BoxColumn* col = nullptr;
+  for (int i = 0; i < b.n_columns; ++i) {
+    BoxColumn& c = b.columns[static_cast<std::size_t>(i)];
+    if (c.key_n == add.key_n && c.key_e == add.key_e) col = &c;
+  }
+  if (col == nullptr) {
+    if (b.n_columns < Box::kColumns) {
+      col = &b.columns[static_cast<std::size_t>(b.n_columns++)];
+    } else {
+      col = &b.columns[0];
+      for (BoxColumn& c : b.columns) {
+        if (c.count < col->count) col = &c;
+      }
+      if (col->count > add.count) return;  // the new one is the weakest: drop it
+    }
+    *col = add;
+    return;
+  }
+  col->min_d = std::min(col->min_d, add.min_d);
+  col->max_d = std::max(col->max_d, add.max_d);
+  col->sum_n += add.sum_n;
+  col->sum_e += add.sum_e;
+  col->view_n += add.view_n;
+  col->view_e += add.view_e;
+  col->count = static_cast<std::uint16_t>(std::min(65535, col->count + add.count));
+  if (add.last_scan != col->last_scan) {
+    col->scans = static_cast<std::uint16_t>(std::min(65535, col->scans + add.scans));
+    col->last_scan = std::max(col->last_scan, add.last_scan);
+  }
+}
+
+BoxColumn column_of(const Eigen::Vector3d& p, const Eigen::Vector2d& view, std::int64_t scan) {
+  BoxColumn c;
+  c.key_n = static_cast<std::int32_t>(std::floor(p.x() / Box::kColumnM));
+  c.key_e = static_cast<std::int32_t>(std::floor(p.y() / Box::kColumnM));
+  c.min_d = c.max_d = static_cast<float>(p.z());
+  c.sum_n = static_cast<float>(p.x() - c.key_n * Box::kColumnM);
+  c.sum_e = static_cast<float>(p.y() - c.key_e * Box::kColumnM);
+  c.view_n = static_cast<float>(view.x());
+  c.view_e = static_cast<float>(view.y());
+  c.count = 1;
+  c.scans = 1;
+  c.last_scan = scan;
+  return c;
+}
+}  // namespace
+
+PillarCore pillar_core(const Box& box, double pillar_width_m) {
+  PillarCore core;
+  const BoxColumn* tallest = nullptr;
+  for (int i = 0; i < box.n_columns; ++i) {
+    const BoxColumn& c = box.columns[static_cast<std::size_t>(i)];
+    if (tallest == nullptr || c.max_d - c.min_d > tallest->max_d - tallest->min_d ||
+        (c.max_d - c.min_d == tallest->max_d - tallest->min_d && c.count > tallest->count)) {
+      tallest = &c;
+    }
+  }
+  if (tallest == nullptr) return core;
+  const double tall = tallest->max_d - tallest->min_d;
+  double sn = 0, se = 0, vn = 0, ve = 0;
+  std::int32_t kn0 = tallest->key_n, kn1 = kn0, ke0 = tallest->key_e, ke1 = ke0;
+  core.min_d = tallest->max_d;
+  core.max_d = tallest->min_d;
+  for (int i = 0; i < box.n_columns; ++i) {
+    const BoxColumn& c = box.columns[static_cast<std::size_t>(i)];
+    if (std::abs(c.key_n - tallest->key_n) > 1 || std::abs(c.key_e - tallest->key_e) > 1) continue;
+    if (c.max_d - c.min_d < 0.5 * tall) continue;
+    sn += c.sum_n + c.count * c.key_n * Box::kColumnM;
+    se += c.sum_e + c.count * c.key_e * Box::kColumnM;
+    vn += c.view_n;
+    ve += c.view_e;
+    core.hits += c.count;
+    core.min_d = std::min<double>(core.min_d, c.min_d);
+    core.max_d = std::max<double>(core.max_d, c.max_d);
+    kn0 = std::min(kn0, c.key_n);
+    kn1 = std::max(kn1, c.key_n);
+    ke0 = std::min(ke0, c.key_e);
+    ke1 = std::max(ke1, c.key_e);
+  }
+  core.center_ne = Eigen::Vector2d(sn, se) / core.hits;
+  const Eigen::Vector2d view(vn, ve);
+  if (view.norm() > 1e-6) core.center_ne += 0.5 * pillar_width_m * view.normalized();
+  core.footprint_m = std::max(kn1 - kn0 + 1, ke1 - ke0 + 1) * Box::kColumnM;
+  core.scans = tallest->scans;
+  core.ok = true;
+  return core;
+}
+
 double box_gap(const Box& a, const Box& b) {
   double gap = 0.0;
   for (int k = 0; k < 3; ++k) {
@@ -145,6 +237,8 @@ int BoxMerger::new_box(const Eigen::Vector3d& p) {
   b.min_ned = b.max_ned = b.sum_ned = p;
   b.hits = 1;
   b.first_scan = b.last_scan = scan_;
+  b.scans_hit = 1;
+  b.n_columns = 0;
   alive_pos_[static_cast<std::size_t>(slot)] = static_cast<std::int32_t>(alive_.size());
   alive_.push_back(slot);
   registered_[static_cast<std::size_t>(slot)] = CellRange{};
@@ -200,10 +294,11 @@ void BoxMerger::begin_scan(std::int64_t scan_index) {
   last_slot_ = -1;
 }
 
-std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p) {
+std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p, const Eigen::Vector2d& view_ne) {
   int slot = find_box(p);
   if (slot < 0) {
     slot = new_box(p);
+    add_to_column(pool_[static_cast<std::size_t>(slot)], column_of(p, view_ne, scan_));
   } else {
     Box& b = pool_[static_cast<std::size_t>(slot)];
     const bool grows = (p.array() < b.min_ned.array()).any() || (p.array() > b.max_ned.array()).any();
@@ -213,8 +308,10 @@ std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p) {
     ++b.hits;
     if (b.last_scan != scan_) {
       b.last_scan = scan_;
+      ++b.scans_hit;
       touched_.push_back(slot);
     }
+    add_to_column(b, column_of(p, view_ne, scan_));
     if (grows) register_box(slot);
   }
   last_slot_ = slot;
@@ -238,6 +335,8 @@ bool BoxMerger::merge_neighbours(int slot) {
       a.hits += b.hits;
       a.first_scan = std::min(a.first_scan, b.first_scan);
       a.last_scan = std::max(a.last_scan, b.last_scan);
+      a.scans_hit = std::max(a.scans_hit, b.scans_hit);
+      for (int k = 0; k < b.n_columns; ++k) add_to_column(a, b.columns[static_cast<std::size_t>(k)]);
       free_box(other);
       ++merged_;
       register_box(slot);

@@ -254,6 +254,32 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.number("distance_m", p.gate.distance_m, 0.1, 1000.0);
     s.number("tolerance", p.gate.tolerance, 0.0, 1.0);
     s.integer("min_hits", p.gate.min_hits, 0, 1 << 20);
+    std::string method = to_string(p.gate_method);
+    s.string("method", method);
+    if (method == "paper") {
+      p.gate_method = GateMethod::kPaper;
+    } else if (method == "tracker") {
+      p.gate_method = GateMethod::kTracker;
+    } else {
+      s.fail(*t->get("method"), "method", "must be \"paper\" or \"tracker\"");
+    }
+    // The tracker shares the pillar spacing with the paper's scorer.
+    GateTrackerConfig& g = p.gate_tracker;
+    g.distance_m = p.gate.distance_m;
+    g.tolerance = p.gate.tolerance;
+    s.number("pillar_width_m", g.pillar_width_m, 0.0, 10.0);
+    s.number("max_footprint_m", g.max_footprint_m, 0.01, 100.0);
+    s.number("max_base_m", g.max_base_m, 0.0, 100.0);
+    s.number("min_core_extent_m", g.min_core_extent_m, 0.0, 100.0);
+    s.integer("min_core_hits", g.min_core_hits, 1, 1 << 20);
+    s.integer("min_core_scans", g.min_core_scans, 1, 1 << 20);
+    s.integer("max_scans_unseen", g.max_scans_unseen, 0, 1 << 20);
+    s.number("max_facing_deg", g.max_facing_deg, 0.0, 90.0);
+    s.number("max_path_offset_m", g.max_path_offset_m, 0.0, 1000.0);
+    s.integer("confirm_scans", g.confirm_scans, 1, 10000);
+    s.number("match_m", g.match_m, 0.01, 100.0);
+    s.number("passage_height_m", g.passage_height_m, 0.0, 1000.0);
+    s.number("passed_hold_s", g.passed_hold_s, 0.0, 3600.0);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "pipeline", name)) {
@@ -375,6 +401,20 @@ std::string to_toml(const Config& c) {
     << "distance_m = " << p.gate.distance_m << "\n"
     << "tolerance = " << p.gate.tolerance << "\n"
     << "min_hits = " << p.gate.min_hits << "\n"
+    << "method = " << str(to_string(p.gate_method)) << "\n"
+    << "pillar_width_m = " << p.gate_tracker.pillar_width_m << "\n"
+    << "max_footprint_m = " << p.gate_tracker.max_footprint_m << "\n"
+    << "max_base_m = " << p.gate_tracker.max_base_m << "\n"
+    << "min_core_extent_m = " << p.gate_tracker.min_core_extent_m << "\n"
+    << "min_core_hits = " << p.gate_tracker.min_core_hits << "\n"
+    << "min_core_scans = " << p.gate_tracker.min_core_scans << "\n"
+    << "max_scans_unseen = " << p.gate_tracker.max_scans_unseen << "\n"
+    << "max_facing_deg = " << p.gate_tracker.max_facing_deg << "\n"
+    << "max_path_offset_m = " << p.gate_tracker.max_path_offset_m << "\n"
+    << "confirm_scans = " << p.gate_tracker.confirm_scans << "\n"
+    << "match_m = " << p.gate_tracker.match_m << "\n"
+    << "passage_height_m = " << p.gate_tracker.passage_height_m << "\n"
+    << "passed_hold_s = " << p.gate_tracker.passed_hold_s << "\n"
     << "\n[pipeline]\n"
     << "deskew = " << (p.deskew ? "true" : "false") << "\n"
     << "max_range_m = " << p.max_range_m << "\n"

@@ -24,6 +24,38 @@ const char* to_string(HeightMethod m) {
   return "?";
 }
 
+const char* to_string(GateMethod m) {
+  switch (m) {
+    case GateMethod::kPaper: return "paper";
+    case GateMethod::kTracker: return "tracker";
+  }
+  return "?";
+}
+
+ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
+  ReportedGate g;
+  if (method == GateMethod::kPaper) {
+    g.found = r.gate.found;
+    g.left_ned = r.gate.best.left_ned;
+    g.right_ned = r.gate.best.right_ned;
+    g.center_ned = r.gate.center_ned;
+    g.normal_ne = r.gate.passage_ne;
+    g.width_m = r.gate.width_m;
+    g.hits = r.gate.best.hits;
+    g.candidates = r.gate.candidates;
+  } else {
+    g.found = r.tracked.reported();
+    g.left_ned = r.tracked.left_ned;
+    g.right_ned = r.tracked.right_ned;
+    g.center_ned = r.tracked.center_ned;
+    g.normal_ne = r.tracked.normal_ne;
+    g.width_m = r.tracked.width_m;
+    g.hits = r.tracked.confidence;
+    g.candidates = r.tracked.candidates;
+  }
+  return g;
+}
+
 Pipeline::Pipeline(const PipelineConfig& config)
     : config_(config),
       rays_(config.mount),
@@ -32,7 +64,8 @@ Pipeline::Pipeline(const PipelineConfig& config)
       height_filter_(config.height_filter),
       ground_(config.ground),
       boxes_(config.boxes),
-      gate_(config.gate) {}
+      gate_(config.gate),
+      tracker_(config.gate_tracker) {}
 
 const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
   ScanResult& r = result_;
@@ -48,6 +81,7 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
     finish_height(r, HeightStatus::kNoNavigation);
     r.plane.valid = false;
     r.gate = gate_.gate();
+    r.tracked = tracker_.gate();
     return r;
   }
 
@@ -114,7 +148,8 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
       if (r.plane.is_obstacle(cp.p_ned)) {
         cp.cls = PointClass::kObstacle;
         ++r.obstacle_points;
-        boxes_.add_point(cp.p_ned);
+        const Eigen::Vector2d view = (cp.p_ned - r.pose.p_ned).head<2>();
+        boxes_.add_point(cp.p_ned, view.norm() > 1e-6 ? Eigen::Vector2d(view.normalized()) : Eigen::Vector2d::Zero());
       } else {
         cp.cls = PointClass::kGround;
         ++r.ground_points;
@@ -129,6 +164,7 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
     approach = r_mid.col(0).head<2>();
   }
   r.gate = gate_.score(boxes_, approach);
+  r.tracked = tracker_.update(boxes_, r.plane, r.pose.p_ned, approach, r.scan_index, r.t_ns);
   finish_height(r, too_steep ? HeightStatus::kTooSteep : HeightStatus::kValid);
   return r;
 }

@@ -74,31 +74,38 @@ TEST_CASE("the median ignores an obstacle standing in the scan line") {
 }
 
 TEST_CASE("validity goes false with no ground rays and comes back") {
-  Mount mount;
-  mount.kappa_rad = 12.0 * kDegToRad;
-  PipelineConfig config;
-  config.mount = mount;
-  Pipeline pipeline(config);
-  NavBuffer nav;
-  test::World world;
-  const Pose low = level_pose(3.0);
-  const Pose high = level_pose(12.0);  // centre ray meets the ground 57 m ahead: beyond 30 m
-  std::int64_t t = 0;
-  test::fill_nav(nav, low, 0, 10 * kScanPeriodNs);
-  for (int i = 0; i < 5; ++i, t += kScanPeriodNs) {
-    REQUIRE(pipeline.process(world.scan_from(low, mount, t), nav).height.valid());
+  for (const HeightMethod method : {HeightMethod::kPaper, HeightMethod::kTerrain}) {
+    INFO("method " << to_string(method));
+    Mount mount;
+    mount.kappa_rad = 12.0 * kDegToRad;
+    PipelineConfig config;
+    config.mount = mount;
+    config.height_method = method;
+    // The filter gives a height once its uncertainty is small: a few scans.
+    const int warm_up = method == HeightMethod::kPaper ? 1 : 3;
+    Pipeline pipeline(config);
+    test::World world;
+    const Pose low = level_pose(3.0);
+    const Pose high = level_pose(12.0);  // centre ray meets the ground 57 m ahead: beyond 30 m
+    std::int64_t t = 0;
+    NavBuffer nav;
+    test::fill_nav(nav, low, 0, 10 * kScanPeriodNs);
+    for (int i = 1; i <= 5; ++i, t += kScanPeriodNs) {
+      CHECK(pipeline.process(world.scan_from(low, mount, t), nav).height.valid() == (i >= warm_up));
+    }
+    NavBuffer nav_high;
+    test::fill_nav(nav_high, high, t, t + 40 * kScanPeriodNs);
+    HeightEstimate gone;
+    for (int i = 0; i < 30; ++i, t += kScanPeriodNs) gone = pipeline.process(world.scan_from(high, mount, t), nav_high).height;
+    CHECK_FALSE(gone.valid());
+    CHECK(gone.status == HeightStatus::kTooHigh);
+    NavBuffer nav_back;
+    test::fill_nav(nav_back, low, t, t + 10 * kScanPeriodNs);
+    HeightEstimate back;
+    for (int i = 1; i <= warm_up; ++i, t += kScanPeriodNs) back = pipeline.process(world.scan_from(low, mount, t), nav_back).height;
+    REQUIRE(back.valid());
+    CHECK(back.height_m == Approx(3.0).margin(0.005));
   }
-  NavBuffer nav_high;
-  test::fill_nav(nav_high, high, t, t + 10 * kScanPeriodNs);
-  const HeightEstimate gone = pipeline.process(world.scan_from(high, mount, t), nav_high).height;
-  CHECK_FALSE(gone.valid());
-  CHECK(gone.status == HeightStatus::kTooHigh);
-  t += 10 * kScanPeriodNs;
-  NavBuffer nav_back;
-  test::fill_nav(nav_back, low, t, t + 10 * kScanPeriodNs);
-  const HeightEstimate back = pipeline.process(world.scan_from(low, mount, t), nav_back).height;
-  REQUIRE(back.valid());
-  CHECK(back.height_m == Approx(3.0).margin(0.005));
 }
 
 TEST_CASE("no navigation and a steep attitude are named as the reason") {

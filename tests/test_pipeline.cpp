@@ -42,11 +42,15 @@ TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
   f.world.prisms.push_back(test::pillar(0.0, -3.0, 0.1, 6.0));
   f.world.prisms.push_back(test::pillar(0.0, 3.0, 0.1, 6.0));
   double first_gate_distance = -1.0;
+  double first_confirmed = -1.0;
+  double passed_at = 2e9;
   int obstacle_points = 0;
   int misclassified_ground = 0;
-  fly(f, 220, [&](const ScanResult& r, const Pose& pose, const Pipeline&) {
-    REQUIRE(r.height.valid());
-    CHECK(r.height.height_m == Approx(3.0).margin(0.01));
+  fly(f, 260, [&](const ScanResult& r, const Pose& pose, const Pipeline&) {
+    if (r.scan_index >= 3) {  // the height filter gives a height once it is sure enough
+      REQUIRE(r.height.valid());
+      CHECK(r.height.height_m == Approx(3.0).margin(0.01));
+    }
     for (int i = 0; i < r.n_points; ++i) {
       const ClassifiedPoint& p = r.points[static_cast<std::size_t>(i)];
       if (p.cls == PointClass::kObstacle) {
@@ -55,7 +59,15 @@ TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
       }
     }
     if (r.gate.found && first_gate_distance < 0) first_gate_distance = -pose.p_ned.x();
+    if (r.tracked.state == GateState::kConfirmed && first_confirmed < 0) first_confirmed = -pose.p_ned.x();
+    if (r.tracked.state == GateState::kPassed && passed_at > 1e9) passed_at = pose.p_ned.x();
   });
+  // The tracker confirms the gate soon after the first pillar returns and
+  // calls it passed as the aircraft crosses the pillar line.
+  CHECK(first_confirmed > 12.5);
+  CHECK(first_confirmed < 14.2);
+  CHECK(passed_at > 0.0);
+  CHECK(passed_at < 0.2);
   CHECK(obstacle_points > 100);
   CHECK(misclassified_ground == 0);
   // The scan line reaches the pillars 14.1 m ahead; 20 hits each take a few metres.

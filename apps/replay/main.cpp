@@ -60,7 +60,7 @@ void write_vec(std::FILE* f, const Eigen::Vector3d& v) {
   std::fprintf(f, "[%.4f, %.4f, %.4f]", v.x(), v.y(), v.z());
 }
 
-bool write_final(const std::string& path, const slant::OnboardChain& chain) {
+bool write_final(const std::string& path, const slant::OnboardChain& chain, slant::GateMethod method) {
   std::FILE* f = std::fopen(path.c_str(), "wb");
   if (!f) return false;
   const slant::BoxMerger& boxes = chain.pipeline().boxes();
@@ -76,16 +76,16 @@ bool write_final(const std::string& path, const slant::OnboardChain& chain) {
     std::fprintf(f, ", \"hits\": %d}", b.hits);
   }
   std::fprintf(f, "%s],\n  \"gate\": ", boxes.size() ? "\n  " : "");
-  const slant::Gate& g = chain.pipeline().result().gate;
+  const slant::ReportedGate g = slant::reported_gate(chain.pipeline().result(), method);
   if (g.found) {
     std::fprintf(f, "{\"left\": ");
-    write_vec(f, g.best.left_ned);
+    write_vec(f, g.left_ned);
     std::fprintf(f, ", \"right\": ");
-    write_vec(f, g.best.right_ned);
+    write_vec(f, g.right_ned);
     std::fprintf(f, ", \"center\": ");
     write_vec(f, g.center_ned);
-    std::fprintf(f, ", \"width_m\": %.4f, \"hits\": %d, \"passage\": [%.4f, %.4f]}", g.width_m, g.best.hits,
-                 g.passage_ne.x(), g.passage_ne.y());
+    std::fprintf(f, ", \"width_m\": %.4f, \"hits\": %d, \"passage\": [%.4f, %.4f], \"method\": \"%s\"}", g.width_m,
+                 g.hits, g.normal_ne.x(), g.normal_ne.y(), slant::to_string(method));
   } else {
     std::fprintf(f, "null");
   }
@@ -145,7 +145,7 @@ int main(int argc, char** argv) {
     }
     std::fprintf(csv, "t_s,scan,height_m,height_valid,ground_points,obstacle_points,boxes,gate_found,gate_n,gate_e,"
                       "gate_width_m,gate_hits,height_status,gate_candidates,gate_left_n,gate_left_e,gate_right_n,"
-                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d,height_source,height_sigma_m\n");
+                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d,height_source,height_sigma_m,tracker_state\n");
   }
   PlyWriter ply;
   if (!ply_path.empty() && !ply.open(ply_path)) {
@@ -161,22 +161,21 @@ int main(int argc, char** argv) {
       [&](const ScanResult& r, const slant::Scan&, std::int64_t t_arrival_ns) {
         const double t_s = static_cast<double>(t_arrival_ns) * 1e-9;
         if (r.height.valid()) ++valid_heights;
-        if (r.gate.found && first_gate_t < 0) first_gate_t = t_s;
+        const slant::ReportedGate g = slant::reported_gate(r, config.pipeline.gate_method);
+        if (g.found && first_gate_t < 0) first_gate_t = t_s;
         if (csv) {
           std::fprintf(csv, "%.6f,%" PRId64 ",", t_s, r.scan_index - 1);
           if (r.height.valid()) std::fprintf(csv, "%.4f", r.height.height_m);
           std::fprintf(csv, ",%d,%d,%d,%d,%d,", r.height.valid() ? 1 : 0, r.ground_points, r.obstacle_points,
-                       chain.pipeline().boxes().size(), r.gate.found ? 1 : 0);
-          if (r.gate.found) {
-            std::fprintf(csv, "%.4f,%.4f,%.4f,%d", r.gate.center_ned.x(), r.gate.center_ned.y(), r.gate.width_m,
-                         r.gate.best.hits);
+                       chain.pipeline().boxes().size(), g.found ? 1 : 0);
+          if (g.found) {
+            std::fprintf(csv, "%.4f,%.4f,%.4f,%d", g.center_ned.x(), g.center_ned.y(), g.width_m, g.hits);
           } else {
             std::fprintf(csv, ",,,");
           }
-          std::fprintf(csv, ",%s,%d,", slant::to_string(r.height.status), r.gate.candidates);
-          if (r.gate.found) {
-            std::fprintf(csv, "%.4f,%.4f,%.4f,%.4f", r.gate.best.left_ned.x(), r.gate.best.left_ned.y(),
-                         r.gate.best.right_ned.x(), r.gate.best.right_ned.y());
+          std::fprintf(csv, ",%s,%d,", slant::to_string(r.height.status), g.candidates);
+          if (g.found) {
+            std::fprintf(csv, "%.4f,%.4f,%.4f,%.4f", g.left_ned.x(), g.left_ned.y(), g.right_ned.x(), g.right_ned.y());
           } else {
             std::fprintf(csv, ",,,");
           }
@@ -187,7 +186,8 @@ int main(int argc, char** argv) {
           } else {
             std::fprintf(csv, ",,,");
           }
-          std::fprintf(csv, ",%s,%.4f\n", slant::to_string(r.height.source), r.height.sigma_m);
+          std::fprintf(csv, ",%s,%.4f,%s\n", slant::to_string(r.height.source), r.height.sigma_m,
+                       slant::to_string(r.tracked.state));
         }
         ply.add(r);
       },
@@ -231,7 +231,7 @@ int main(int argc, char** argv) {
   bool ok = true;
   if (csv && std::fclose(csv) != 0) ok = false;
   if (!ply.close()) ok = false;
-  if (!final_path.empty() && !write_final(final_path, chain)) ok = false;
+  if (!final_path.empty() && !write_final(final_path, chain, config.pipeline.gate_method)) ok = false;
 
   const auto& pc = chain.parser().counters();
   const auto& nc = chain.nav_decoder().counters();

@@ -7,6 +7,7 @@
 // Memory is bounded: a fixed pool of boxes, boxes far from the aircraft are
 // retired, and "which box" is answered by a 2-D grid hash over the boxes'
 // shells, so its cost does not depend on how long the flight has been.
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -22,7 +23,23 @@ struct BoxConfig {
   double cell_m = 1.0;             // grid cell of the lookup index
 };
 
+// Hits of a box on one 0.1 m column of the horizontal plane: a pillar is a
+// column whose vertical extent grows scan after scan; a flag or a wire
+// hanging on it spreads over many short columns. Lets a pillar's own core be
+// told apart from what a merge added to its box.
+struct BoxColumn {
+  std::int32_t key_n = 0, key_e = 0;  // floor(n / kColumnM), floor(e / kColumnM)
+  float min_d = 0, max_d = 0;
+  float sum_n = 0, sum_e = 0;    // hit positions, relative to the column's corner
+  float view_n = 0, view_e = 0;  // sum of the horizontal unit directions the hits were seen from
+  std::uint16_t count = 0;
+  std::uint16_t scans = 0;       // distinct scans that hit it
+  std::int64_t last_scan = -1;
+};
+
 struct Box {
+  static constexpr int kColumns = 8;
+  static constexpr double kColumnM = 0.1;
   std::uint32_t id = 0;  // unique over the flight; a merge keeps the older id
   Eigen::Vector3d min_ned = Eigen::Vector3d::Zero();
   Eigen::Vector3d max_ned = Eigen::Vector3d::Zero();
@@ -30,6 +47,9 @@ struct Box {
   int hits = 0;
   std::int64_t first_scan = 0;
   std::int64_t last_scan = 0;
+  int scans_hit = 0;  // distinct scans with hits (merged boxes: the larger of the two)
+  int n_columns = 0;
+  std::array<BoxColumn, kColumns> columns{};
   Eigen::Vector3d centroid() const { return sum_ned / static_cast<double>(hits); }
   Eigen::Vector3d size() const { return max_ned - min_ned; }
 };
@@ -37,13 +57,28 @@ struct Box {
 // Gap between two boxes: the largest per-axis separation (0 when they overlap).
 double box_gap(const Box& a, const Box& b);
 
+// The pillar-like core of a box: its tallest column and the neighbouring
+// columns nearly as tall. Centroid corrected by half the expected pillar
+// width along the viewing direction (a scanner sees the near face only).
+struct PillarCore {
+  bool ok = false;
+  Eigen::Vector2d center_ne = Eigen::Vector2d::Zero();
+  double min_d = 0, max_d = 0;  // top (smaller d, NED) and bottom of the core's hits
+  double footprint_m = 0;       // horizontal size of the core columns
+  int hits = 0;
+  int scans = 0;                // distinct scans that hit the tallest column
+  double extent_m() const { return max_d - min_d; }
+};
+PillarCore pillar_core(const Box& box, double pillar_width_m);
+
 class BoxMerger {
  public:
   explicit BoxMerger(const BoxConfig& config = {});  // allocates everything, once
 
   void begin_scan(std::int64_t scan_index);
   // Adds an obstacle point; returns the id of the box it joined or started.
-  std::uint32_t add_point(const Eigen::Vector3d& p_ned);
+  // view_ne: horizontal unit direction from the sensor to the point (or zero).
+  std::uint32_t add_point(const Eigen::Vector3d& p_ned, const Eigen::Vector2d& view_ne = Eigen::Vector2d::Zero());
   // Merges the boxes touched this scan and retires boxes far from the aircraft.
   void end_scan(const Eigen::Vector3d& aircraft_ned);
 

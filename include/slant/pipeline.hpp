@@ -7,6 +7,7 @@
 
 #include "slant/boxes.hpp"
 #include "slant/gate.hpp"
+#include "slant/gate_tracker.hpp"
 #include "slant/geometry.hpp"
 #include "slant/ground.hpp"
 #include "slant/height.hpp"
@@ -25,6 +26,13 @@ enum class HeightMethod : std::uint8_t {
 };
 const char* to_string(HeightMethod m);
 
+// Which gate the outputs report.
+enum class GateMethod : std::uint8_t {
+  kPaper,    // the most confident pair of boxes 6 m +- 10 % apart, each scan
+  kTracker,  // pillar-shaped cores, geometry, tracked until confirmed
+};
+const char* to_string(GateMethod m);
+
 // Every threshold of the paper, with the paper's values as defaults.
 struct PipelineConfig {
   Mount mount;
@@ -34,12 +42,15 @@ struct PipelineConfig {
   BoxConfig boxes;
   GateConfig gate;
   double max_range_m = 30.0;  // returns beyond are not trusted (UTM-30LX DMAX)
-  // Beyond the paper (off by default until the evaluation shows them better):
+  // Beyond the paper. The defaults are what the evaluation (docs/evaluation)
+  // shows better; the paper's method stays selectable.
   bool deskew = false;  // pose per step within the sweep instead of one per scan
-  HeightMethod height_method = HeightMethod::kPaper;
+  HeightMethod height_method = HeightMethod::kTerrain;
   TerrainConfig terrain;
   HeightFilterConfig height_filter;
   double scan_height_sigma_m = 0.15;  // uncertainty given to a per-scan median in the filter
+  GateMethod gate_method = GateMethod::kTracker;
+  GateTrackerConfig gate_tracker;
 };
 
 enum class PointClass : std::uint8_t { kGround, kObstacle, kUnclassified };
@@ -61,8 +72,21 @@ struct ScanResult {
   int ground_points = 0;
   int obstacle_points = 0;
   std::array<ClassifiedPoint, kMaxSteps> points{};
-  Gate gate;
+  Gate gate;             // the paper's gate scorer, every scan
+  TrackedGate tracked;   // the gate tracker, every scan
 };
+
+// The gate as the configured method reports it (what the links and files carry).
+struct ReportedGate {
+  bool found = false;
+  Eigen::Vector3d left_ned = Eigen::Vector3d::Zero(), right_ned = Eigen::Vector3d::Zero();
+  Eigen::Vector3d center_ned = Eigen::Vector3d::Zero();
+  Eigen::Vector2d normal_ne = Eigen::Vector2d::UnitX();
+  double width_m = 0.0;
+  int hits = 0;
+  int candidates = 0;
+};
+ReportedGate reported_gate(const ScanResult& r, GateMethod method);
 
 class Pipeline {
  public:
@@ -88,6 +112,7 @@ class Pipeline {
   GroundSeparator ground_;
   BoxMerger boxes_;
   GateScorer gate_;
+  GateTracker tracker_;
   ScanResult result_;
   std::int64_t scans_ = 0;
 };

@@ -1,0 +1,88 @@
+#pragma once
+// Beyond the paper: a gate that wires, flags, bumps and decoy pairs cannot
+// fool. A box takes part only if its core looks like a pillar — a thin column
+// standing on the ground, hit scan after scan, growing upward as the scan line
+// climbs it, still being hit — and a pair is a gate only if the pillars stand distance_m +-
+// tolerance apart, their line faces the approach and the flight path goes
+// through it. The gate is tracked over time: tentative, confirmed once it has
+// held for confirm_scans, passed once the aircraft has crossed its line.
+#include <array>
+#include <cstdint>
+
+#include <Eigen/Core>
+
+#include "slant/boxes.hpp"
+#include "slant/ground.hpp"
+
+namespace slant {
+
+struct GateTrackerConfig {
+  double distance_m = 6.0;
+  double tolerance = 0.10;
+  double pillar_width_m = 0.1;       // expected pillar section: the scanner sees the near face
+  double max_footprint_m = 0.35;     // a pillar's core is thin
+  double max_base_m = 0.6;           // its lowest hit is this close to the ground
+  double min_core_extent_m = 0.10;   // its core has grown at least this tall
+  int min_core_hits = 4;
+  int min_core_scans = 3;            // distinct scans on the core column
+  int max_scans_unseen = 4;          // a pillar ahead is hit scan after scan: not hit for longer, not one
+  double max_facing_deg = 35.0;      // pillar line normal vs approach direction
+  double max_path_offset_m = 2.0;    // gate centre from the flight path, sideways
+  int confirm_scans = 2;             // consecutive scans a candidate must hold
+  double match_m = 0.5;              // same gate when its centre moved less than this
+  double passage_height_m = 3.0;     // waypoint height above the ground at the gate
+  double passed_hold_s = 2.0;        // report "passed" this long, then look for the next gate
+};
+
+enum class GateState : std::uint8_t { kNone, kTentative, kConfirmed, kPassed };
+const char* to_string(GateState s);
+
+struct TrackedGate {
+  GateState state = GateState::kNone;
+  std::uint32_t left_id = 0, right_id = 0;
+  Eigen::Vector3d left_ned = Eigen::Vector3d::Zero();   // pillar cores at their base
+  Eigen::Vector3d right_ned = Eigen::Vector3d::Zero();
+  Eigen::Vector3d center_ned = Eigen::Vector3d::Zero();
+  Eigen::Vector2d normal_ne = Eigen::Vector2d::UnitX();  // passage direction
+  double width_m = 0.0;
+  int confidence = 0;  // core hits of both pillars
+  int scans_held = 0;
+  Eigen::Vector3d waypoint_ned = Eigen::Vector3d::Zero();  // fly-through point
+  double approach_yaw_rad = 0.0;
+  int candidates = 0;  // pairs that passed every test this scan
+  bool reported() const { return state == GateState::kConfirmed || state == GateState::kPassed; }
+};
+
+class GateTracker {
+ public:
+  explicit GateTracker(const GateTrackerConfig& config = {}) : config_(config) {}
+
+  // Once per scan, after the boxes were updated.
+  const TrackedGate& update(const BoxMerger& boxes, const GroundPlane& ground, const Eigen::Vector3d& aircraft_ned,
+                            const Eigen::Vector2d& approach_ne, std::int64_t scan, std::int64_t t_ns);
+  const TrackedGate& gate() const { return gate_; }
+
+ private:
+  // Noise in the scan line's height breaks a pillar into boxes stacked on
+  // the same spot; a pillar is such a stack, seen as a whole.
+  struct Pillar {
+    std::uint32_t id;      // of its oldest box
+    Eigen::Vector2d center_ne;
+    double top_d, bottom_d;
+    double footprint_m;
+    int hits, core_scans;
+    std::int64_t last_scan;
+  };
+  static constexpr int kMaxPillars = 128;
+  int gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan);
+
+  GateTrackerConfig config_;
+  std::array<Pillar, kMaxPillars> pillars_{};
+  TrackedGate gate_;
+  TrackedGate candidate_;
+  std::int64_t passed_at_ns_ = 0;
+  bool have_passed_ = false;
+  Eigen::Vector3d passed_center_ = Eigen::Vector3d::Zero();
+};
+
+}  // namespace slant

@@ -1,0 +1,162 @@
+#include "slant/gate_tracker.hpp"
+
+#include <cmath>
+
+#include "slant/geometry.hpp"
+
+namespace slant {
+
+const char* to_string(GateState s) {
+  switch (s) {
+    case GateState::kNone: return "none";
+    case GateState::kTentative: return "tentative";
+    case GateState::kConfirmed: return "confirmed";
+    case GateState::kPassed: return "passed";
+  }
+  return "?";
+}
+
+int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan) {
+  int n = 0;
+  for (int i = 0; i < boxes.size(); ++i) {
+    const Box& b = boxes[i];
+    if (b.hits < 2) continue;
+    const PillarCore core = pillar_core(b, config_.pillar_width_m);
+    if (!core.ok || core.footprint_m > config_.max_footprint_m) continue;
+    // Join the stack at the same spot, or start one.
+    Pillar* p = nullptr;
+    for (int k = 0; k < n && p == nullptr; ++k) {
+      if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < 2.0 * config_.pillar_width_m + 0.1) {
+        p = &pillars_[static_cast<std::size_t>(k)];
+      }
+    }
+    if (p == nullptr) {
+      if (n == kMaxPillars) continue;
+      p = &pillars_[static_cast<std::size_t>(n++)];
+      *p = Pillar{b.id, core.center_ne, core.min_d, core.max_d, core.footprint_m, core.hits, core.scans,
+                  b.last_scan};
+      continue;
+    }
+    const double w = static_cast<double>(core.hits) / (p->hits + core.hits);
+    p->center_ne += w * (core.center_ne - p->center_ne);
+    p->id = std::min(p->id, b.id);
+    p->top_d = std::min(p->top_d, core.min_d);
+    p->bottom_d = std::max(p->bottom_d, core.max_d);
+    p->footprint_m = std::max(p->footprint_m, core.footprint_m);
+    p->hits += core.hits;
+    p->core_scans += core.scans;
+    p->last_scan = std::max(p->last_scan, b.last_scan);
+  }
+  // Keep the stacks that look like a pillar standing on the ground.
+  int kept = 0;
+  for (int k = 0; k < n; ++k) {
+    const Pillar& p = pillars_[static_cast<std::size_t>(k)];
+    const bool ok = p.hits >= config_.min_core_hits && p.core_scans >= config_.min_core_scans &&
+                    p.bottom_d - p.top_d >= config_.min_core_extent_m &&
+                    scan - p.last_scan <= config_.max_scans_unseen &&
+                    (!ground.valid ||
+                     ground.height_above(Eigen::Vector3d(p.center_ne.x(), p.center_ne.y(), p.bottom_d)) <= config_.max_base_m);
+    if (ok) pillars_[static_cast<std::size_t>(kept++)] = p;
+  }
+  return kept;
+}
+
+const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane& ground,
+                                       const Eigen::Vector3d& aircraft_ned, const Eigen::Vector2d& approach_in,
+                                       std::int64_t scan, std::int64_t t_ns) {
+  Eigen::Vector2d approach = approach_in.norm() > 1e-6 ? approach_in.normalized() : Eigen::Vector2d::UnitX();
+  const Eigen::Vector2d here = aircraft_ned.head<2>();
+
+  // A passed gate is reported for a while, then the search starts again.
+  if (gate_.state == GateState::kPassed) {
+    if (static_cast<double>(t_ns - passed_at_ns_) * 1e-9 < config_.passed_hold_s) return gate_;
+    gate_ = TrackedGate{};
+  }
+
+  const int n = gather_pillars(boxes, ground, scan);
+  const double lo = config_.distance_m * (1.0 - config_.tolerance);
+  const double hi = config_.distance_m * (1.0 + config_.tolerance);
+  const double cos_facing = std::cos(config_.max_facing_deg * kDegToRad);
+
+  TrackedGate best;
+  best.candidates = 0;
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      const Pillar& a = pillars_[static_cast<std::size_t>(i)];
+      const Pillar& b = pillars_[static_cast<std::size_t>(j)];
+      const Eigen::Vector2d between = b.center_ne - a.center_ne;
+      const double width = between.norm();
+      if (width < lo || width > hi) continue;
+      Eigen::Vector2d normal(-between.y(), between.x());
+      normal /= width;
+      if (normal.dot(approach) < 0) normal = -normal;
+      if (normal.dot(approach) < cos_facing) continue;  // its line does not face us
+      const Eigen::Vector2d center = 0.5 * (a.center_ne + b.center_ne);
+      const Eigen::Vector2d to_center = center - here;
+      if (to_center.dot(approach) <= 0) continue;  // behind
+      const double sideways = std::abs(to_center.x() * approach.y() - to_center.y() * approach.x());
+      if (sideways > config_.max_path_offset_m) continue;  // not on our way
+      if (have_passed_ && (center - passed_center_.head<2>()).norm() < config_.match_m) continue;
+      ++best.candidates;
+      const int confidence = a.hits + b.hits;
+      if (best.state != GateState::kNone && confidence <= best.confidence) continue;
+      const Eigen::Vector2d right_of(-normal.y(), normal.x());  // NE: right of north is east
+      const bool a_left = right_of.dot(a.center_ne - b.center_ne) < 0;
+      const Pillar& l = a_left ? a : b;
+      const Pillar& r = a_left ? b : a;
+      const int candidates = best.candidates;
+      best = TrackedGate{};
+      best.candidates = candidates;
+      best.state = GateState::kTentative;
+      best.left_id = l.id;
+      best.right_id = r.id;
+      best.left_ned = Eigen::Vector3d(l.center_ne.x(), l.center_ne.y(), l.bottom_d);
+      best.right_ned = Eigen::Vector3d(r.center_ne.x(), r.center_ne.y(), r.bottom_d);
+      best.center_ned = 0.5 * (best.left_ned + best.right_ned);
+      best.normal_ne = normal;
+      best.width_m = width;
+      best.confidence = confidence;
+    }
+  }
+
+  const bool tracking = gate_.state == GateState::kTentative || gate_.state == GateState::kConfirmed;
+  if (best.state == GateState::kNone) {
+    // Nothing this scan: a confirmed gate is kept (its pillars may be out of
+    // view when close); a tentative one is dropped.
+    if (gate_.state == GateState::kTentative) gate_ = TrackedGate{};
+  } else if (tracking && (best.center_ned - gate_.center_ned).head<2>().norm() < config_.match_m) {
+    const GateState state = gate_.state;
+    const int held = gate_.scans_held + 1;
+    gate_ = best;
+    gate_.scans_held = held;
+    gate_.state = (state == GateState::kConfirmed || held >= config_.confirm_scans) ? GateState::kConfirmed
+                                                                                     : GateState::kTentative;
+  } else if (gate_.state != GateState::kConfirmed) {
+    gate_ = best;  // a new tentative gate
+    gate_.scans_held = 1;
+    if (config_.confirm_scans <= 1) gate_.state = GateState::kConfirmed;
+  }
+  gate_.candidates = best.candidates;
+
+  if (gate_.state != GateState::kNone) {
+    // The fly-through point: the centre, passage_height above the ground there.
+    gate_.waypoint_ned = gate_.center_ned;
+    if (ground.valid && std::abs(ground.up_ned.z()) > 0.5) {
+      const Eigen::Vector3d& p0 = ground.point_ned;
+      const Eigen::Vector3d& up = ground.up_ned;
+      gate_.waypoint_ned.z() = p0.z() - (up.x() * (gate_.center_ned.x() - p0.x()) + up.y() * (gate_.center_ned.y() - p0.y())) / up.z();
+    }
+    gate_.waypoint_ned.z() -= config_.passage_height_m;
+    gate_.approach_yaw_rad = std::atan2(gate_.normal_ne.y(), gate_.normal_ne.x());
+    // Crossed the pillar line: passed.
+    if (gate_.state == GateState::kConfirmed && gate_.normal_ne.dot(here - gate_.center_ned.head<2>()) > 0.0) {
+      gate_.state = GateState::kPassed;
+      passed_at_ns_ = t_ns;
+      have_passed_ = true;
+      passed_center_ = gate_.center_ned;
+    }
+  }
+  return gate_;
+}
+
+}  // namespace slant

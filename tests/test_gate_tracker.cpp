@@ -1,0 +1,144 @@
+#include <catch2/catch.hpp>
+
+#include "slant/gate_tracker.hpp"
+
+using namespace slant;
+
+namespace {
+GroundPlane flat_ground() {
+  GroundPlane g;
+  g.valid = true;
+  g.point_ned = Eigen::Vector3d::Zero();
+  g.up_ned = Eigen::Vector3d(0, 0, -1);
+  return g;
+}
+
+// One scan's hits on a pillar at (n, e) whose scan line has climbed to `height`.
+void hit_pillar(BoxMerger& m, double n, double e, double height) {
+  m.add_point(Eigen::Vector3d(n - 0.05, e - 0.02, -height), Eigen::Vector2d(1, 0));
+  m.add_point(Eigen::Vector3d(n - 0.05, e + 0.02, -height), Eigen::Vector2d(1, 0));
+}
+
+struct Scene {
+  BoxMerger boxes;
+  GateTracker tracker;
+  GroundPlane ground = flat_ground();
+  std::int64_t scan = 0;
+  // Flies north at 5 m/s from n0; pillars get hit once the scan line (14 m ahead) reaches them.
+  template <typename Extra>
+  const TrackedGate& step(double aircraft_n, Extra extra) {
+    ++scan;
+    boxes.begin_scan(scan);
+    extra(boxes, aircraft_n, scan);
+    boxes.end_scan(Eigen::Vector3d(aircraft_n, 0, -3));
+    return tracker.update(boxes, ground, Eigen::Vector3d(aircraft_n, 0, -3), Eigen::Vector2d(1, 0), scan,
+                          scan * 25'000'000);
+  }
+};
+
+void gate_pillars(BoxMerger& m, double aircraft_n, std::int64_t) {
+  const double ahead = 0.0 - aircraft_n;
+  if (ahead < 14.1) {
+    const double h = 0.15 + (14.1 - ahead) * 0.2126;  // scan line climbs at tan(12 deg)
+    hit_pillar(m, 0.0, -3.0, h);
+    hit_pillar(m, 0.0, 3.0, h);
+  }
+}
+}  // namespace
+
+TEST_CASE("a gate of two pillars is tentative, then confirmed, then passed") {
+  Scene s;
+  GateState seen = GateState::kNone;
+  double confirmed_at = 0, tentative_at = 0;
+  for (int k = 0; k < 200; ++k) {
+    const double n = -16.0 + 0.125 * k;
+    const TrackedGate& g = s.step(n, gate_pillars);
+    if (g.state == GateState::kTentative && seen == GateState::kNone) tentative_at = -n;
+    if (g.state == GateState::kConfirmed && seen != GateState::kConfirmed) {
+      confirmed_at = -n;
+      CHECK(g.left_ned.y() == Approx(-3.0).margin(0.03));
+      CHECK(g.right_ned.y() == Approx(3.0).margin(0.03));
+      CHECK(g.center_ned.x() == Approx(0.0).margin(0.03));  // near face + half the width
+      CHECK(g.width_m == Approx(6.0).margin(0.05));
+      CHECK(g.normal_ne.x() == Approx(1.0).margin(1e-3));
+      CHECK(g.waypoint_ned.z() == Approx(-3.0).margin(1e-6));  // 3 m above the ground at the gate
+      CHECK(g.approach_yaw_rad == Approx(0.0).margin(1e-3));
+    }
+    if (g.state == GateState::kPassed) {
+      CHECK(n > 0.0);
+      CHECK(n < 0.2);
+      seen = g.state;
+      break;
+    }
+    if (g.state != GateState::kNone) seen = g.state;
+  }
+  CHECK(seen == GateState::kPassed);
+  CHECK(tentative_at > 13.0);
+  CHECK(confirmed_at > 12.5);
+  CHECK(confirmed_at < tentative_at);
+}
+
+TEST_CASE("decoys do not make a gate: 5 m pair, pair off the path, flags in the air, low bumps") {
+  Scene s;
+  int reported = 0;
+  for (int k = 0; k < 120; ++k) {
+    const double n = -16.0 + 0.125 * k;
+    const TrackedGate& g = s.step(n, [](BoxMerger& m, double aircraft_n, std::int64_t) {
+      const double ahead = 0.0 - aircraft_n;
+      if (ahead >= 14.1) return;
+      const double h = 0.15 + (14.1 - ahead) * 0.2126;
+      hit_pillar(m, 0.0, -2.5, h);  // 5 m apart: wrong spacing
+      hit_pillar(m, 0.0, 2.5, h);
+      hit_pillar(m, 0.0, 9.0, h);   // 6 m apart but 12 m to the side of the path
+      hit_pillar(m, 0.0, 15.0, h);
+      // A flag pair 6 m apart hanging 1.5 m above the ground.
+      m.add_point(Eigen::Vector3d(0.0, -9.0, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
+      m.add_point(Eigen::Vector3d(0.0, -3.0 - 0.5, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
+      // Ground bumps 6 m apart: they stop growing at 0.12 m.
+      m.add_point(Eigen::Vector3d(0.0, -6.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
+      m.add_point(Eigen::Vector3d(0.0, 0.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
+    });
+    if (g.reported()) ++reported;
+  }
+  CHECK(reported == 0);
+}
+
+TEST_CASE("a pillar line that does not face the approach is not a gate") {
+  Scene s;
+  int reported = 0;
+  for (int k = 0; k < 120; ++k) {
+    const double n = -16.0 + 0.125 * k;
+    const TrackedGate& g = s.step(n, [](BoxMerger& m, double aircraft_n, std::int64_t) {
+      const double ahead = 0.0 - aircraft_n;
+      if (ahead >= 14.1) return;
+      const double h = 0.15 + (14.1 - ahead) * 0.2126;
+      hit_pillar(m, 0.0, 0.5, h);  // two pillars one behind the other along the path
+      hit_pillar(m, 6.0, 0.5, h);
+    });
+    if (g.reported()) ++reported;
+  }
+  CHECK(reported == 0);
+}
+
+TEST_CASE("the pillar core ignores a flag merged into its box") {
+  BoxMerger m;
+  for (int s = 0; s < 40; ++s) {
+    m.begin_scan(s);
+    const double h = 0.15 + 0.027 * s;
+    m.add_point(Eigen::Vector3d(-0.05, 2.99, -h), Eigen::Vector2d(1, 0));
+    m.add_point(Eigen::Vector3d(-0.05, 3.02, -h), Eigen::Vector2d(1, 0));
+    if (h > 0.6 && h < 1.0) {  // a 0.5 m flag on the pillar's outer side, hit by five rays
+      for (int k = 0; k < 5; ++k) m.add_point(Eigen::Vector3d(-0.05, 3.10 + 0.09 * k, -h), Eigen::Vector2d(1, 0));
+    }
+    m.end_scan(Eigen::Vector3d(-14, 0, -3));
+  }
+  REQUIRE(m.size() == 1);
+  const Box& b = m[0];
+  CHECK(b.centroid().y() > 3.1);  // the box centroid is pulled out by the flag
+  const PillarCore core = pillar_core(b, 0.1);
+  REQUIRE(core.ok);
+  CHECK(core.center_ne.y() == Approx(3.0).margin(0.03));
+  CHECK(core.center_ne.x() == Approx(0.0).margin(0.01));  // near face at -0.05, + half the width
+  CHECK(core.footprint_m <= 0.2);
+  CHECK(core.extent_m() == Approx(0.027 * 39).margin(0.01));
+}
