@@ -103,3 +103,8 @@ sanitize-thread: deps
 	cmake --build --preset tsan -j $(JOBS)
 	ctest --preset tsan -j $(JOBS)
 # --- end embedded
+
+# The evaluation against the paper, both modes -> docs/evaluation/ (tools/eval/run.py --help).
+.PHONY: eval
+eval: build
+	$(VENV)/bin/python tools/eval/run.py --build $(BUILD) --out docs/evaluation

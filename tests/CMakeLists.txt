@@ -89,3 +89,17 @@ endif()
 # Zero heap allocations per scan / datagram once warm (global new and malloc counted).
 slant_test(test_alloc LIBS slant::onboard slant::sim)
 # --- end embedded
+
+# --- eval
+# The evaluation (tools/eval/run.py): its scoring and readers with known answers, and a
+# quick run through the real slant-sim and slant-replay of this build.
+foreach(group HeightStats Gate Pillars Readers Configs)
+  add_test(NAME eval:metrics_${group}
+           COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_eval_metrics.py ${group})
+endforeach()
+if(TARGET slant-sim AND TARGET slant-replay)
+  add_test(NAME eval:quick_run COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_eval.py)
+  set_tests_properties(eval:quick_run PROPERTIES
+                       ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 120)
+endif()
+# --- end eval

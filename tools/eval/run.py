@@ -31,6 +31,8 @@ except ImportError:
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import re  # noqa: E402
+import tomllib  # noqa: E402
 import time  # noqa: E402
 from concurrent.futures import ThreadPoolExecutor  # noqa: E402
 
@@ -46,7 +48,7 @@ SWEEP_SCENARIOS = ["imav2010", "imav2010-clutter"]  # Figs. 11 and 12
 SCENE_SCENARIOS = ["imav2010", "imav2010-clutter"]  # Fig. 10 (PLY written only for these)
 FULL_THRESHOLDS = list(range(0, 41, 2))
 QUICK_THRESHOLDS = [0, 10, 20, 30, 40]
-SPEED_REPEATS = 3
+SPEED_REPEATS = 5
 
 
 def parse_args(argv):
@@ -67,6 +69,26 @@ def scenario_files(directory: Path, quick: bool) -> list:
     if missing:
         print(f"run.py: {directory}: scenario(s) not found, left out: {', '.join(missing)}", file=sys.stderr)
     return [files[n] for n in names if n in files]
+
+
+def usable_mode_file(tools, probe_slog: Path, mode: str, path: Path, config_dir: Path):
+    """(file, dropped keys): the mode's file, or a copy without the keys this build
+    rejects as unknown (an older build still runs, and the report says what was left out)."""
+    current, dropped = path, []
+    while True:
+        try:
+            runner.replay(tools, probe_slog, current)
+            return current, dropped
+        except runner.RunError as e:
+            m = re.search(r"key '(\w+)\.(\w+)': unknown key", str(e))
+            with open(current, "rb") as f:
+                tables = tomllib.load(f)
+            if not m or m.group(2) not in tables.get(m.group(1), {}):
+                raise
+            del tables[m.group(1)][m.group(2)]
+            dropped.append(f"{m.group(1)}.{m.group(2)}")
+            current = config_dir / f"{mode}-known-keys.toml"
+            current.write_text(f"# {path.name} without {', '.join(dropped)}\n" + configs.dump(tables))
 
 
 class Jobs:
@@ -135,6 +157,20 @@ def main(argv=None) -> int:
     # defaults do not already take the height from the ground model.
     modes = {"paper": HERE / "paper.toml", "ours": HERE / "ours.toml"}
     modes_all = dict(modes, terrain=HERE / "terrain.toml")
+    (work / "configs").mkdir(exist_ok=True)
+    warnings = []
+    probe = work / f"{next(iter(scenarios))}.slog"
+    for mode in list(modes_all):
+        try:
+            modes_all[mode], dropped = usable_mode_file(tools, probe, mode, modes_all[mode], work / "configs")
+        except (runner.RunError, ValueError) as e:
+            jobs.errors.append(f"mode {mode}: {e}")
+            modes.pop(mode, None)
+            continue
+        if mode in modes:
+            modes[mode] = modes_all[mode]
+        warnings += [f"mode {mode}: this build does not know the key `{k}` of tools/eval/{mode}.toml; "
+                     "the mode runs without it" for k in dropped]
 
     def replay(key):
         name, mode = key
@@ -155,7 +191,6 @@ def main(argv=None) -> int:
     # 3. Hit-threshold sweeps (Figs. 11, 12): [gate] min_hits = k on top of each mode.
     thresholds = QUICK_THRESHOLDS if args.quick else FULL_THRESHOLDS
     sweep_names = [n for n in SWEEP_SCENARIOS if n in scenarios and scenarios[n].gate is not None]
-    (work / "configs").mkdir(exist_ok=True)
     for mode, path in modes.items():
         for k in thresholds:
             configs.with_overrides(path, {"gate": {"min_hits": k}}, work / "configs" / f"{mode}-hits{k}.toml")
@@ -232,7 +267,10 @@ def main(argv=None) -> int:
         for mode in modes:
             try:
                 pts, obstacle = data.read_ply(work / f"{name}.{mode}.ply")
-                per_mode[mode] = (pts, obstacle, data.read_final(work / f"{name}.{mode}.json"))
+                final = data.read_final(work / f"{name}.{mode}.json")
+                if final.get("gate") is None:  # e.g. a tracker that drops the gate once passed
+                    final["last_reported_gate"] = data.last_reported_gate(data.read_replay(work / f"{name}.{mode}.csv"))
+                per_mode[mode] = (pts, obstacle, final)
             except (data.DataError, OSError) as e:
                 jobs.errors.append(str(e))
         if per_mode:
@@ -242,7 +280,7 @@ def main(argv=None) -> int:
     ctx = report.Context(
         quick=args.quick, scenarios=scenarios, modes=modes, scores=scores, sweeps=sweeps,
         thresholds=thresholds, speed=speed, speed_name=speed_name, calibration=calibration,
-        figures=figures, errors=jobs.errors, elapsed_s=time.perf_counter() - started, repo=REPO,
+        figures=figures, errors=jobs.errors, warnings=warnings, elapsed_s=time.perf_counter() - started, repo=REPO,
     )
     targets = report.targets(ctx)
     (out / "report.md").write_text(report.markdown(ctx, targets))

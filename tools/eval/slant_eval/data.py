@@ -23,7 +23,7 @@ TRUTH_COLUMNS = ["t_s", "scan", "n", "e", "d", "roll_deg", "pitch_deg", "yaw_deg
 # cli.md fixes these first columns; the rest are optional extras of slant-replay.
 REPLAY_COLUMNS = ["t_s", "scan", "height_m", "height_valid", "ground_points", "obstacle_points", "boxes",
                   "gate_found", "gate_n", "gate_e", "gate_width_m", "gate_hits"]
-REPLAY_TEXT_COLUMNS = {"height_status", "height_source"}
+REPLAY_TEXT_COLUMNS = {"height_status", "height_source", "tracker_state"}
 
 
 def read_scenario(path: Path) -> dict:
@@ -47,7 +47,9 @@ def scenario_summary(path: Path) -> str:
 
 
 def read_csv(path: Path, required: list, text_columns=frozenset()) -> dict:
-    """Columns as arrays: numbers as float (empty cells NaN), text columns as str."""
+    """Columns as arrays: numbers as float (empty cells NaN), text columns as str.
+    The required columns must be numbers (or be named in text_columns); any other
+    column is read as numbers if every cell is one, else as text."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
         try:
@@ -60,15 +62,18 @@ def read_csv(path: Path, required: list, text_columns=frozenset()) -> dict:
         rows = list(reader)
     cols = {}
     for j, name in enumerate(header):
+        cells = [r[j] if j < len(r) else "" for r in rows]
         if name in text_columns:
-            cols[name] = np.array([r[j] if j < len(r) else "" for r in rows], dtype=object)
+            cols[name] = np.array(cells, dtype=object)
             continue
         values = np.empty(len(rows))
-        for i, r in enumerate(rows):
-            cell = r[j] if j < len(r) else ""
+        for i, cell in enumerate(cells):
             try:
                 values[i] = float(cell) if cell != "" else math.nan
             except ValueError:
+                if name not in required:
+                    values = np.array(cells, dtype=object)
+                    break
                 raise DataError(f"{path}: line {i + 2}: column '{name}': not a number: {cell[:40]!r}") from None
         cols[name] = values
     return cols
@@ -96,6 +101,19 @@ def join_on_scan(truth: dict, replay: dict):
             ti.append(i)
             ri.append(j)
     return np.array(ti, int), np.array(ri, int)
+
+
+def last_reported_gate(replay: dict) -> dict | None:
+    """The last gate the replay CSV reports: {"t_s", "left", "right", "center"} as [n, e], or None."""
+    found = np.flatnonzero(replay["gate_found"] > 0.5)
+    cols = ("gate_left_n", "gate_left_e", "gate_right_n", "gate_right_e")
+    if len(found) == 0 or not all(c in replay for c in cols):
+        return None
+    i = int(found[-1])
+    return {"t_s": float(replay["t_s"][i]),
+            "left": [float(replay["gate_left_n"][i]), float(replay["gate_left_e"][i])],
+            "right": [float(replay["gate_right_n"][i]), float(replay["gate_right_e"][i])],
+            "center": [float(replay["gate_n"][i]), float(replay["gate_e"][i])]}
 
 
 def read_final(path: Path) -> dict:

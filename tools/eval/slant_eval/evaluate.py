@@ -47,8 +47,15 @@ class Scenario:
 
 @dataclass
 class GateScore:
-    detection: metrics.Detection
+    detection: metrics.Detection  # first scan reporting the right gate
     candidates: metrics.CandidateStats
+    # First scan reporting the right gate while the tracker says "confirmed"
+    # (None when the replay has no tracker_state column).
+    confirmed: metrics.Detection | None = None
+    # Every reported gate came with a tracker state: the tracker reports the gate.
+    reported_by_tracker: bool = False
+    # Pillars of the last right gate reported vs the true pillars (NaN: no right gate or no columns).
+    pillar_error_m: float = float("nan")
 
 
 @dataclass
@@ -59,6 +66,7 @@ class RunScore:
     pillars: list = field(default_factory=list)  # [(pillar, match or None)]
     final_gate: dict | None = None
     boxes: int = 0
+
 
 
 def score_gate(sc: Scenario, replay: dict) -> GateScore | None:
@@ -72,7 +80,18 @@ def score_gate(sc: Scenario, replay: dict) -> GateScore | None:
     detection = metrics.first_right_gate(sc.truth["scan"][ti], sc.truth["t_s"][ti], right, to_gate)
     cands = metrics.candidate_stats(replay["gate_candidates"][ri], found, replay["gate_n"][ri],
                                     replay["gate_e"][ri], replay["gate_width_m"][ri], right, wrong, to_gate < 0)
-    return GateScore(detection, cands)
+    confirmed, by_tracker = None, False
+    if "tracker_state" in replay:
+        state = replay["tracker_state"][ri]
+        is_confirmed = np.asarray(state == "confirmed", bool)
+        confirmed = metrics.first_right_gate(sc.truth["scan"][ti], sc.truth["t_s"][ti], right & is_confirmed,
+                                             to_gate)
+        by_tracker = bool(found.any()) and bool(np.all(np.isin(state[found], ["tentative", "confirmed", "passed"])))
+    pillar_error = float("nan")
+    if all(c in replay for c in ("gate_left_n", "gate_left_e", "gate_right_n", "gate_right_e")):
+        pillar_error = metrics.reported_pillar_error_m(right, *(replay[c][ri] for c in (
+            "gate_left_n", "gate_left_e", "gate_right_n", "gate_right_e")), sc.gate)
+    return GateScore(detection, cands, confirmed, by_tracker, pillar_error)
 
 
 def score_run(sc: Scenario, csv: Path, final: Path | None) -> RunScore:

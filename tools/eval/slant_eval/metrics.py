@@ -136,6 +136,20 @@ def first_right_gate(scan, t_s, right, distance_to_gate_m) -> Detection:
     return Detection(True, int(scan[i]), float(t_s[i]), float(distance_to_gate_m[i]))
 
 
+def reported_pillar_error_m(right, left_n, left_e, right_n, right_e, truth: GateTruth) -> float:
+    """Horizontal error of the pillars of the last right gate reported (each matched
+    to the nearer true pillar), the worse of the two; NaN if none was right."""
+    idx = np.flatnonzero(np.asarray(right, bool))
+    if len(idx) == 0:
+        return float("nan")
+    i = int(idx[-1])
+    worst = 0.0
+    for p in (np.array([left_n[i], left_e[i]]), np.array([right_n[i], right_e[i]])):
+        d = min(np.linalg.norm(p - truth.left_ne), np.linalg.norm(p - truth.right_ne))
+        worst = max(worst, float(d))
+    return worst
+
+
 @dataclass
 class CandidateStats:
     peak_per_scan: int = 0  # most candidates in one scan

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import itertools
 from pathlib import Path
 
@@ -11,6 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
+from PIL import Image  # noqa: E402  (Pillow: a dependency of matplotlib)
 
 DPI = 80
 MODE_COLOURS = {"paper": "tab:orange", "ours": "tab:blue", "terrain": "tab:green"}
@@ -43,8 +45,14 @@ def same_as(series: dict) -> dict:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI)
+    """PNG with a 256-colour palette: the figures use a handful of colours, and
+    the files come out a third of the size."""
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=DPI, format="png")
     plt.close(fig)
+    buf.seek(0)
+    with Image.open(buf) as im:
+        im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(path, optimize=True)
     return path
 
 
@@ -166,7 +174,7 @@ def _box_edges(lo, hi):
 
 
 def scene_figure(path: Path, title: str, per_mode: dict, pillars: list, gate_truth, crop_m: float = 10.0,
-                 max_ground_points: int = 15000, max_obstacle_points: int = 15000) -> Path:
+                 max_ground_points: int = 4000, max_obstacle_points: int = 6000) -> Path:
     """Paper Fig. 10: top view and 3-D view of ground / obstacle points, the
     boxes and the chosen gate at the end, one row per mode (a mode whose output
     equals an earlier one's is named in that row's title instead).
@@ -197,6 +205,10 @@ def scene_figure(path: Path, title: str, per_mode: dict, pillars: list, gate_tru
         g, o = pts[ground_idx], pts[obst_idx]
         boxes = final["boxes"]
         gate = final.get("gate")
+        last = final.get("last_reported_gate")
+        gate_ne = gate or last
+        gate_label = ("gate at the end" if gate else
+                      f"last gate reported (t = {last['t_s']:.1f} s)" if last else "no gate")
 
         top = fig.add_subplot(grid[row, 0])
         top.scatter(g[:, 1], g[:, 0], s=0.4, color="0.75", rasterized=True)
@@ -207,17 +219,17 @@ def scene_figure(path: Path, title: str, per_mode: dict, pillars: list, gate_tru
                                     ec="tab:blue", lw=1.0))
         for p in pillars:
             top.plot(p["centre_ne"][1], p["centre_ne"][0], "ks", ms=6, mfc="none")
-        if gate:
-            top.plot([gate["left"][1], gate["right"][1]], [gate["left"][0], gate["right"][0]], "-",
+        if gate_ne:
+            top.plot([gate_ne["left"][1], gate_ne["right"][1]], [gate_ne["left"][0], gate_ne["right"][0]], "-",
                      color="tab:green", lw=2)
-            top.plot(gate["center"][1], gate["center"][0], "o", color="tab:green", ms=5)
+            top.plot(gate_ne["center"][1], gate_ne["center"][0], "o", color="tab:green", ms=5)
         if gate_truth is not None:
             top.plot(centre[1], centre[0], "kx", ms=7)
         handles = [
             top.scatter([], [], s=12, color="0.75", label="ground points"),
             top.scatter([], [], s=12, color="tab:red", label="obstacle points"),
             Rectangle((0, 0), 1, 1, fill=False, ec="tab:blue", label=f"boxes ({len(boxes)})"),
-            top.plot([], [], "-o", color="tab:green", ms=5, label="chosen gate" if gate else "no gate")[0],
+            top.plot([], [], "-o", color="tab:green", ms=5, label=gate_label)[0],
             top.plot([], [], "ks", mfc="none", label="true pillars")[0],
             top.plot([], [], "kx", label="true gate centre")[0],
         ]
@@ -246,6 +258,9 @@ def scene_figure(path: Path, title: str, per_mode: dict, pillars: list, gate_tru
             ln, le, ld = gate["left"]
             rn, re_, rd = gate["right"]
             ax.plot([ln, rn], [le, re_], [-ld, -rd], color="tab:green", lw=2.5)
+        elif last:  # the CSV has no heights of the pillars: drawn on the ground
+            ax.plot([last["left"][0], last["right"][0]], [last["left"][1], last["right"][1]], [0, 0],
+                    color="tab:green", lw=2.5, ls="--")
         ax.set_xlim(centre[0] - crop_m, centre[0] + crop_m)
         ax.set_ylim(centre[1] - crop_m, centre[1] + crop_m)
         ax.set_zlim(-0.5, 6.5)

@@ -30,6 +30,7 @@ class Context:
     calibration: dict | None
     figures: dict
     errors: list
+    warnings: list
     elapsed_s: float
     repo: Path
 
@@ -57,6 +58,17 @@ def _detection(ctx, name, mode, hits=None):
         return None
     s = ctx.scores.get((name, mode))
     return s.gate.detection if s and s.gate else None
+
+
+def _confirmed(ctx, name, mode):
+    """Issue 7's "gate confirmed ahead": with the tracker reporting the gate, the first right
+    gate while tracker_state is "confirmed"; otherwise (the paper's scorer) the first right gate."""
+    s = ctx.scores.get((name, mode))
+    if not s or not s.gate:
+        return None, ""
+    if s.gate.reported_by_tracker and s.gate.confirmed is not None:
+        return s.gate.confirmed, " (tracker: confirmed)"
+    return s.gate.detection, " (first right gate)"
 
 
 def _pillar_error(ctx, name, mode):
@@ -165,12 +177,27 @@ def targets(ctx) -> list:
         need(["slope", "slope-down"], slopes))
     row(7, "height RMSE, heavy noise: 2° attitude, 3 cm range, 5 % dropout (heavy-noise)", "≈ 0.4 m", "≤ 0.15 m",
         need(["heavy-noise"], lambda m: at_most(_height(ctx, "heavy-noise", m, "rmse_m"), 0.15)))
-    row(7, "gate confirmed ahead, 3 m, 5 m/s, κ 12° (imav2010; first scan reporting the right gate)",
-        "≈ 10–11 m", "≥ 12.5 m", need([flat], lambda m: detected(_detection(ctx, flat, m), 12.5)))
+    def confirmed_ahead(m):
+        det, how = _confirmed(ctx, flat, m)
+        value, status = detected(det, 12.5)
+        return (value + how if det is not None else value, status)
+
+    row(7, "gate confirmed ahead, 3 m, 5 m/s, κ 12° (imav2010)", "≈ 10–11 m", "≥ 12.5 m",
+        need([flat], confirmed_ahead))
     row(7, "scans with a wrong gate reported, scenarios with decoys", "many", "0",
         need(["imav2010-clutter"], wrong_total))
-    row(7, "pillar centroid error, horizontal (imav2010, worse pillar)", "≈ 0.05 m", "≤ 0.03 m",
-        need([flat], lambda m: at_most(_pillar_error(ctx, flat, m), 0.03)))
+    def reported_pillars(m):
+        vals = {}
+        for n in ("imav2010", "imav2010-clutter"):
+            s = ctx.scores.get((n, m))
+            vals[n] = s.gate.pillar_error_m if s and s.gate else float("nan")
+        worst = max(vals.values())
+        text = f"{fmt(worst, 3)} m (" + ", ".join(f"{n} {fmt(v, 3)}" for n, v in vals.items()) + ")"
+        return (text, PASS if math.isfinite(worst) and worst <= 0.03 else FAIL)
+
+    row(7, "pillar position error, horizontal: the pillars of the last right gate reported "
+        "(imav2010, imav2010-clutter; the worse)", "≈ 0.05 m", "≤ 0.03 m",
+        need([flat, "imav2010-clutter"], reported_pillars))
     row(7, "calibration: κ off by 1.5°, mount roll off by 1° (calibration-flat)", "—", "both within 0.1°",
         calibration)
     return rows
@@ -223,13 +250,16 @@ def markdown(ctx, rows) -> str:
     if ctx.errors:
         L += ["**Problems in this run** (the affected numbers are missing):", ""]
         L += [f"- {e}" for e in ctx.errors] + [""]
+    if ctx.warnings:
+        L += ["**Notes on this run:**", ""] + [f"- {w}" for w in ctx.warnings] + [""]
     L += ["## Modes", ""]
     for mode, path in ctx.modes.items():
         with open(path, "rb") as f:
             tables = tomllib.load(f)
         settings = [f"`{t}.{k} = {configs.dump({t: {k: v}}).splitlines()[1].split(' = ', 1)[1]}`"
                     for t, keys in tables.items() for k, v in keys.items()]
-        L.append(f"- **{mode}** — `tools/eval/{Path(path).name}`: "
+        shown = Path(path).relative_to(ctx.repo) if Path(path).is_relative_to(ctx.repo) else Path(path).name
+        L.append(f"- **{mode}** — `{shown}`: "
                  + (", ".join(settings) if settings else "no settings: the defaults of the code under test."))
     ours = {n: ctx.scores[(n, "ours")].height["source_share"] for n in ctx.scenarios if (n, "ours") in ctx.scores}
     uses_terrain = any("terrain" in s for s in ours.values())
@@ -247,8 +277,9 @@ def markdown(ctx, rows) -> str:
     L += targets_table(ctx, rows, 3)
     L += ["### Issue 7 (beyond the paper)", ""]
     L += targets_table(ctx, rows, 7)
-    L += ["The replay outputs no gate-tracker state yet, so \"confirmed\" is measured as the first scan that "
-          "reports the right gate.", ""]
+    L += ["\"Confirmed ahead\": where the reported gate comes from the gate tracker (every reported gate "
+          "has a `tracker_state`), the first scan reporting the right gate while `tracker_state` is confirmed; "
+          "with the paper's scorer, which has no confirmation, the first scan reporting the right gate.", ""]
 
     L += ["## Height above ground (paper Figs. 7 and 8)", "",
           "Error = estimate − true height of the body origin above the ground directly below. "
@@ -298,8 +329,9 @@ def markdown(ctx, rows) -> str:
                  "horizontal error [m]", "box size [m]", "bottom above ground [m]", "hits", "pieces"], body)
 
     L += ["## Gate", "",
-          "Per scenario and mode at the mode's own settings: the first scan that reports the right gate and "
-          "the distance to the gate then (negative: only after passing it); scans reporting a wrong gate, in "
+          "Per scenario and mode at the mode's own settings: where the reported gate comes from (tracker: "
+          "every reported gate has a tracker state; scorer: the paper's most confident pair); the first scan that reports the right gate and the distance to the gate then (negative: "
+          "only after passing it); the same while the tracker says confirmed; scans reporting a wrong gate, in "
           "all and before the aircraft passes the gate; distinct gates reported over the flight; the gate at "
           "the end.", ""]
     body = []
@@ -312,10 +344,16 @@ def markdown(ctx, rows) -> str:
             g = s.final_gate
             final = (f"({g['center'][0]:.2f}, {g['center'][1]:.2f}) w {g['width_m']:.2f} m, {g['hits']} hits"
                      if g else "none")
-            body.append([n, m, f"{d.t_s:.2f} s" if d.found else "never", fmt(d.distance_m, 1),
+            conf = s.gate.confirmed
+            conf_text = "—" if conf is None else (f"{conf.distance_m:.1f} m" if conf.found else "never")
+            body.append([n, m, "tracker" if s.gate.reported_by_tracker else "scorer",
+                         f"{d.t_s:.2f} s" if d.found else "never", fmt(d.distance_m, 1), conf_text,
+                         fmt(s.gate.pillar_error_m, 3),
                          c.wrong_scans, c.wrong_scans_before_passing, c.distinct_chosen,
                          c.wrong_chosen_before_right, c.peak_per_scan, final])
-    L += _table(["scenario", "mode", "first right gate", "distance ahead [m]", "wrong-gate scans",
+    L += _table(["scenario", "mode", "gate from", "first right gate", "distance ahead [m]",
+                 "right and tracker confirmed, ahead", "pillar error of the last right gate [m]",
+                 "wrong-gate scans",
                  "… before passing", "distinct gates reported", "wrong ones before the right one",
                  "most candidates in one scan", "gate at the end"], body)
 
@@ -344,15 +382,17 @@ def markdown(ctx, rows) -> str:
         L += ["</details>", ""]
 
     L += ["## Point cloud, boxes and gate (paper Fig. 10)", "",
-          "Ground points grey, obstacle points red (subsampled), boxes blue, the chosen gate at the end green, "
-          "the true pillars black squares and the true gate centre a black cross.", ""]
+          "Ground points grey, obstacle points red (subsampled), boxes blue, the gate at the end green (where "
+          "the replay reports none at the end, as a tracker does once the gate is passed: the last gate the "
+          "CSV reports, drawn dashed on the ground in the 3-D view), the true pillars black squares and the true "
+          "gate centre a black cross.", ""]
     for n in ctx.scenarios:
         if f"scene-{n}" in ctx.figures:
             L += [f"### {n}", ""] + _img(ctx, f"scene-{n}", f"scene, {n}")
 
     L += ["## Replay speed", ""]
     if ctx.speed:
-        L += [f"Wall clock of `slant-replay` (no output files) over {ctx.speed_name}, best of 3, on the shared "
+        L += [f"Wall clock of `slant-replay` (no output files) over {ctx.speed_name}, best of 5, on the shared "
               "2-core development machine while others build: an indication, not a benchmark.", ""]
         L += _table(["mode", "scans", "wall [s]", "scans/s (wall)", "CPU [s]", "scans/s (CPU)"],
                     [[m, s["scans"], fmt(s["wall_s"], 3), f"{s['scans_per_s_wall']:,.0f}", fmt(s["cpu_s"], 3),
@@ -365,9 +405,10 @@ def markdown(ctx, rows) -> str:
           "but not the candidates' identities. A per-scan list of the listed candidates (`Gate::listed`: "
           "`left_id`, `right_id`, `hits`), e.g. a `slant-replay --candidates OUT.csv` with one row per scan "
           "and candidate, would let the evaluation count the distinct pairs exactly.",
-          "- **Gate tracker state** (tentative / confirmed / passed), confidence, normal and fly-through "
-          "waypoint: not in the CSV or `--final`; the issue-7 \"confirmed ahead\" row uses the first right "
-          "gate instead.",
+          "- **Which gate method a mode uses** is not written anywhere; the evaluation infers it from the CSV "
+          "(tracker when every reported gate has a tracker state). A `gate_method` column or `--final` key "
+          "that is present also when no gate is reported would remove the guess.",
+          "- **Fly-through waypoint and gate confidence** of the tracker: not in the CSV; not scored.",
           "- **Pillar core vs what hangs on it** (issue 7): `--final` has one box per cluster; a pillar-core "
           "centroid separate from flags and wires would need its own field.", ""]
     return "\n".join(L)
@@ -416,7 +457,7 @@ def summary(ctx, rows) -> dict:
               for n, modes in ctx.sweeps.items()}
     return {
         "quick": ctx.quick, "modes": list(ctx.modes), "scenarios": list(ctx.scenarios), "runs": runs,
-        "sweeps": sweeps, "speed": ctx.speed, "errors": ctx.errors,
+        "sweeps": sweeps, "speed": ctx.speed, "errors": ctx.errors, "warnings": ctx.warnings,
         "targets": [{"issue": i, "what": w, "target": t, "modes": {m: {"value": v, "status": s}
                                                                     for m, (v, s) in pm.items()}}
                     for i, w, _, t, pm in rows],
