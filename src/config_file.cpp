@@ -220,6 +220,7 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.number("filter_gate_min_m", p.height_filter.gate_min_m, 0.0, 100.0);
     s.integer("filter_glitch_reset_count", p.height_filter.glitch_reset_count, 1, 1000);
     s.number("filter_max_gap_s", p.height_filter.max_gap_s, 0.0, 60.0);
+    s.number("filter_max_sigma_m", p.height_filter.max_sigma_m, 0.001, 100.0);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "terrain", name)) {
@@ -379,6 +380,7 @@ std::string to_toml(const Config& c) {
     << "filter_gate_min_m = " << p.height_filter.gate_min_m << "\n"
     << "filter_glitch_reset_count = " << p.height_filter.glitch_reset_count << "\n"
     << "filter_max_gap_s = " << p.height_filter.max_gap_s << "\n"
+    << "filter_max_sigma_m = " << p.height_filter.max_sigma_m << "\n"
     << "\n[terrain]\n"
     << "cell_m = " << p.terrain.cell_m << "\n"
     << "cells_per_side = " << p.terrain.cells_per_side << "\n"
