@@ -151,10 +151,8 @@ def detection_figure(path: Path, sweeps: dict, targets_m=(11.0, 12.5)) -> Path:
             ax.plot(k, d, marker_style, ms=3, color=colour(mode), label=f"{scenario}, {mode}", lw=style(mode)["lw"])
     pk, pd = zip(*PAPER_DETECTION)
     ax.plot(pk, pd, "X", color="black", ms=8, label="paper (values from its text)")
-    for t, name in zip(targets_m, ("issue 3 target", "issue 7 target")):
-        ax.axhline(t, color="grey", ls="--", lw=0.8)
-        ax.annotate(f"{name} {t:g} m", (40, t), xytext=(-4, 3), textcoords="offset points",
-                    ha="right", fontsize=8, color="grey")
+    for t, name, ls in zip(targets_m, ("issue 3 target", "issue 7 target"), ("--", "-.")):
+        ax.axhline(t, color="grey", ls=ls, lw=0.9, label=f"{name}: {t:g} m")
     ax.set_xlabel("hit threshold [hits per box]")
     ax.set_ylabel("distance to the gate [m]")
     ax.set_title("Gate first reported right: distance ahead (negative: after passing it)", fontsize=10)

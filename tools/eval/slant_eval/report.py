@@ -167,8 +167,11 @@ def targets(ctx) -> list:
 
     def slopes(m):
         vals = {n: _height(ctx, n, m, "rmse_m") for n in ("slope", "slope-down")}
+        below = {n: _height(ctx, n, m, "terrain_rmse_m") for n in vals}
         worst = max(vals.values())
         text = f"{fmt(worst, 3)} m (" + ", ".join(f"{n} {fmt(v, 3)}" for n, v in vals.items()) + ")"
+        if any(math.isfinite(v) for v in below.values()):
+            text += "; from below only: " + ", ".join(f"{n} {fmt(v, 3)}" for n, v in below.items())
         return (text, PASS if math.isfinite(worst) and worst <= 0.10 else FAIL)
 
     row(7, "height RMSE, flat, paper-level noise 0.5° (imav2010)", "≈ 0.10 m", "≤ 0.03 m, max ≤ 0.10 m",
@@ -331,9 +334,9 @@ def markdown(ctx, rows) -> str:
     L += ["## Gate", "",
           "Per scenario and mode at the mode's own settings: where the reported gate comes from (tracker: "
           "every reported gate has a tracker state; scorer: the paper's most confident pair); the first scan that reports the right gate and the distance to the gate then (negative: "
-          "only after passing it); the same while the tracker says confirmed; scans reporting a wrong gate, in "
+          "only after passing it); the same while the tracker says confirmed (tracker only); scans reporting a wrong gate, in "
           "all and before the aircraft passes the gate; distinct gates reported over the flight; the gate at "
-          "the end.", ""]
+          "the end (`--final`; a tracker reports none once the gate is passed).", ""]
     body = []
     for n, sc in ctx.scenarios.items():
         for m in ctx.modes:
@@ -345,7 +348,8 @@ def markdown(ctx, rows) -> str:
             final = (f"({g['center'][0]:.2f}, {g['center'][1]:.2f}) w {g['width_m']:.2f} m, {g['hits']} hits"
                      if g else "none")
             conf = s.gate.confirmed
-            conf_text = "—" if conf is None else (f"{conf.distance_m:.1f} m" if conf.found else "never")
+            conf_text = ("—" if conf is None or not s.gate.reported_by_tracker
+                         else f"{conf.distance_m:.1f} m" if conf.found else "never")
             body.append([n, m, "tracker" if s.gate.reported_by_tracker else "scorer",
                          f"{d.t_s:.2f} s" if d.found else "never", fmt(d.distance_m, 1), conf_text,
                          fmt(s.gate.pillar_error_m, 3),
@@ -363,7 +367,8 @@ def markdown(ctx, rows) -> str:
           "first), 5–10 with 20. The replay's CSV gives only the number of candidates per scan, not which they "
           "are, so the candidates over the flight are shown as a lower bound (the sum of the per-scan increases "
           "of that number) next to the most in one scan; the wrong gates before the right one are the distinct "
-          "gates actually reported.", ""]
+          "gates actually reported. A gate method that does not use the hit threshold (the tracker) gives flat "
+          "lines.", ""]
     L += _img(ctx, "candidates", "gate candidates vs hit threshold")
     L += ["## Detection distance vs hit threshold (paper Fig. 12)", "",
           "Distance to the true gate centre at the first scan reporting the right gate. The paper: ≈ 15 m with "
@@ -409,8 +414,9 @@ def markdown(ctx, rows) -> str:
           "(tracker when every reported gate has a tracker state). A `gate_method` column or `--final` key "
           "that is present also when no gate is reported would remove the guess.",
           "- **Fly-through waypoint and gate confidence** of the tracker: not in the CSV; not scored.",
-          "- **Pillar core vs what hangs on it** (issue 7): `--final` has one box per cluster; a pillar-core "
-          "centroid separate from flags and wires would need its own field.", ""]
+          "- **Pillar cores** (issue 7): the tracker's pillar positions are scored through the reported gate "
+          "(`gate_left_*` / `gate_right_*`), but their size and bottom are not output, so Table 1 shows the "
+          "boxes of `--final` (flags and wires included) for both modes.", ""]
     return "\n".join(L)
 
 
