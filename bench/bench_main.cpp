@@ -7,6 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -33,6 +34,14 @@ double g_flight_minutes = 30.0;
 
 double micros(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::micro>(b - a).count();
+}
+
+// CPU time of this thread [us]: per-scan costs that other processes on a
+// shared machine do not inflate (the wall clock counts their time slices too).
+double thread_cpu_us() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e6 + static_cast<double>(ts.tv_nsec) * 1e-3;
 }
 
 const slant::sim::Scenario& scenario() {
@@ -235,7 +244,8 @@ void BM_Replay(benchmark::State& state) {
 BENCHMARK(BM_Replay)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
 // Flat cost over a long flight: the field repeated every 100 m, flown straight
-// for --flight-minutes (30); per-scan times of the first and the last minute.
+// for --flight-minutes (30); per-scan thread CPU times of the first and the
+// last minute.
 void BM_FlatCost(benchmark::State& state) {
   const slant::sim::Scenario s = slant::bench::long_clutter_scenario(g_flight_minutes * 60.0);
   const slant::Config config = slant::bench::config_for(s);
@@ -257,12 +267,12 @@ void BM_FlatCost(benchmark::State& state) {
         nav->add(stream.position());
         continue;
       }
-      const Clock::time_point t0 = Clock::now();
+      const double t0 = thread_cpu_us();
       const slant::ScanResult& r = pipeline->process(stream.scan(), *nav);
-      const Clock::time_point t1 = Clock::now();
+      const double t1 = thread_cpu_us();
       benchmark::DoNotOptimize(&r);
-      if (index < minute) first.push_back(micros(t0, t1));
-      if (index >= total - minute) last.push_back(micros(t0, t1));
+      if (index < minute) first.push_back(t1 - t0);
+      if (index >= total - minute) last.push_back(t1 - t0);
       max_boxes = std::max(max_boxes, pipeline->boxes().size());
       ++index;
     }

@@ -14,6 +14,9 @@ set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE BOTH)
 set(CMAKE_FIND_ROOT_PATH_MODE_PACKAGE BOTH)
 
 # ctest (and catch_discover_tests at build time) run the target binaries under
-# qemu-user; -L points its loader at the cross sysroot's libc and libstdc++.
+# qemu-user. The target's loader and libraries are the multiarch runtime
+# packages (libc6:arm64, libstdc++6:arm64, ... at /lib/<triple>), not the cross
+# sysroot: with `-L /usr/<triple>` (the cross packages' older libc build) qemu 7.2
+# hangs in pthread_create on aarch64 and crashes in it on armhf.
 find_program(SLANT_QEMU_PROGRAM ${SLANT_CROSS_QEMU} REQUIRED)
-set(CMAKE_CROSSCOMPILING_EMULATOR "${SLANT_QEMU_PROGRAM};-L;/usr/${SLANT_CROSS_TRIPLE}")
+set(CMAKE_CROSSCOMPILING_EMULATOR "${SLANT_QEMU_PROGRAM}")

@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+"""Prints the benchmark table against the targets of issue 6.
+
+    bench/report.py BUILD_DIR/bench/results.json BUILD_DIR/bench/callgrind.txt
+
+results.json is slant-bench's --benchmark_out (JSON); callgrind.txt is what
+bench/callgrind.sh writes. Exit code 0 whatever the figures: this reports, it
+does not gate.
+"""
+import json
+import os
+import platform
+import sys
+
+
+def cpu_model():
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def main(argv):
+    if len(argv) != 3:
+        print(__doc__, file=sys.stderr)
+        return 2
+    with open(argv[1]) as f:
+        results = json.load(f)
+    runs = {}
+    for b in results["benchmarks"]:
+        if b.get("run_type", "iteration") != "iteration" or b.get("error_occurred"):
+            continue
+        runs[b["name"].split("/")[0]] = b
+    errors = [b["name"] + ": " + b.get("error_message", "")
+              for b in results["benchmarks"] if b.get("error_occurred")]
+    instr = {}
+    if os.path.exists(argv[2]):
+        with open(argv[2]) as f:
+            for line in f:
+                mode, per_scan, scans = line.split()
+                instr[mode] = int(per_scan)
+
+    rows = []  # (measure, value, target, verdict)
+
+    def add(measure, value, target="", ok=None):
+        rows.append((measure, value, target, "" if ok is None else ("ok" if ok else "MISSED")))
+
+    p = runs.get("BM_PipelinePerScan")
+    if p:
+        add("pipeline per scan, median", f"{p['median_us']:.1f} us", "<= 50 us", p["median_us"] <= 50)
+        add("pipeline per scan, mean / p99 / max",
+            f"{p['real_time']:.1f} / {p['p99_us']:.1f} / {p['max_us']:.0f} us")
+        add("  work per scan (points, height valid, gate found)",
+            f"{p['points_per_scan']:.0f}, {100 * p['height_valid']:.0f} %, {100 * p['gate_found']:.0f} %")
+    if "pipeline" in instr:
+        add("pipeline instructions per scan (callgrind)", f"{instr['pipeline']:,}", "<= 250,000",
+            instr["pipeline"] <= 250_000)
+    r = runs.get("BM_Replay")
+    if r:
+        add("whole replay (Reader + OnboardChain), one core", f"{r['scans_per_s']:,.0f} scans/s",
+            ">= 20,000 scans/s", r["scans_per_s"] >= 20_000)
+    if "replay" in instr:
+        add("replay instructions per scan (callgrind)", f"{instr['replay']:,}")
+    fc = runs.get("BM_FlatCost")
+    if fc:
+        add(f"flat cost: last / first minute of a {fc['scans'] / 2400:.0f}-minute flight, mean",
+            f"{fc['ratio_mean']:.2f}x ({fc['first_min_mean_us']:.1f} -> {fc['last_min_mean_us']:.1f} us)",
+            "<= 1.2x", fc["ratio_mean"] <= 1.2)
+        add("  same, median", f"{fc['ratio_median']:.2f}x ({fc['first_min_median_us']:.1f} -> "
+            f"{fc['last_min_median_us']:.1f} us)")
+        add("  boxes: most alive at once / created / retired",
+            f"{fc['max_boxes']:.0f} / {fc['boxes_created']:.0f} / {fc['boxes_retired']:.0f}")
+    s = runs.get("BM_ScipDecode")
+    if s:
+        add("SCIP decode per MD scan (3.4 kB), median", f"{s['median_us']:.2f} us "
+            f"({s['bytes_per_second'] / 1e6:.0f} MB/s)")
+    if "scip" in instr:
+        add("SCIP decode instructions per scan (callgrind)", f"{instr['scip']:,}")
+    rr = runs.get("BM_RecordingRead")
+    if rr:
+        add("recording read (.slog, crc per record)", f"{rr['bytes_per_second'] / 1e9:.2f} GB/s, "
+            f"{rr['items_per_second'] / 1e6:.2f} M records/s")
+
+    ctx = results.get("context", {})
+    print(f"\nslant-bench on {cpu_model()}, {ctx.get('num_cpus', '?')} CPUs, "
+          f"load average {', '.join(f'{x:.1f}' for x in ctx.get('load_avg', []))}; "
+          f"build {ctx.get('library_build_type', '?')} benchmark library\n")
+    w = [max(len(row[i]) for row in rows + [("measure", "measured", "target", "")]) for i in range(4)]
+    line = lambda c: "| " + " | ".join(c[i].ljust(w[i]) for i in range(4)) + " |"
+    print(line(("measure", "measured", "target", "")))
+    print("|" + "|".join("-" * (x + 2) for x in w) + "|")
+    for row in rows:
+        print(line(row))
+    for e in errors:
+        print("ERROR:", e)
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
