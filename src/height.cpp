@@ -12,6 +12,7 @@ const char* to_string(HeightStatus s) {
     case HeightStatus::kTooSteep: return "too steep";
     case HeightStatus::kTooHigh: return "too high";
     case HeightStatus::kTooFewGroundRays: return "too few ground rays";
+    case HeightStatus::kGroundNotSeen: return "ground below not seen";
   }
   return "?";
 }

@@ -153,7 +153,7 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
       } else {
         cp.cls = PointClass::kGround;
         ++r.ground_points;
-        terrain_.add_ground_point(cp.p_ned);
+        terrain_.add_ground_point(cp.p_ned, r.scan_index);
       }
     }
   }
@@ -185,7 +185,7 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   // The ground below, from the model; else this scan's median.
   const TerrainQuery below = terrain_.ground_below(r.pose.p_ned.x(), r.pose.p_ned.y());
   bool has = false;
-  double z = 0.0, sigma = 0.0, ground_rate = 0.0;
+  double z = 0.0, sigma = 0.0, ground_rate = 0.0, rise_sigma = 0.0;
   HeightSource source = HeightSource::kPredicted;
   if (below.ok) {
     has = true;
@@ -198,26 +198,27 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     sigma = std::max(below.sigma_m, 0.01) * std::sqrt(scans_per_patch);
     ground_rate = below.slope_n * r.pose.v_ned.x() + below.slope_e * r.pose.v_ned.y();
     source = HeightSource::kTerrain;
-  } else if (paper.valid()) {
-    // Not seen yet: this scan's median, which measures the ground ahead
-    // (biased over a slope, as the paper says) -- its source says so.
+  } else if (paper.valid() && r.plane.valid) {
+    // Not seen yet: this scan's median measures the ground ahead (biased over
+    // a slope, as the paper says); correct it by the rise of the ground from
+    // there to below, as far as the ground seen so far tells it. The rise's
+    // uncertainty is common to the next scans too: it bounds the claimed sigma.
+    const TerrainRise rise = terrain_.rise_between(r.pose.p_ned.head<2>(), r.plane.point_ned.head<2>());
     has = true;
-    z = paper.scan_median_m;
-    sigma = config_.scan_height_sigma_m;
+    z = paper.scan_median_m + (rise.ok ? rise.delta_d : 0.0);
+    rise_sigma = rise.ok ? rise.sigma_m : 1e3;
+    sigma = std::hypot(config_.scan_height_sigma_m, rise_sigma);
     source = HeightSource::kScan;
   }
-  // The first height from the ground below replaces what the ground ahead
-  // suggested: over a slope the two differ by the slope's bias.
-  if (source == HeightSource::kTerrain && last_height_source_ == HeightSource::kScan) height_filter_.reset();
-  if (has) last_height_source_ = source;
   const FilteredHeight& f = height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma);
-  if (f.valid) {
+  const double claimed = std::max(f.sigma_m, rise_sigma);
+  if (f.valid && claimed <= config_.height_filter.max_sigma_m) {
     e.status = HeightStatus::kValid;
     e.source = source;
     e.height_m = f.height_m;
-    e.sigma_m = f.sigma_m;
+    e.sigma_m = claimed;
   } else {
-    e.status = paper.valid() ? HeightStatus::kTooFewGroundRays : paper.status;
+    e.status = paper.valid() ? HeightStatus::kGroundNotSeen : paper.status;
     e.source = HeightSource::kNone;
   }
   r.height = e;

@@ -31,7 +31,7 @@ std::size_t TerrainGrid::slot(std::int32_t ix, std::int32_t iy) const {
          static_cast<std::size_t>(iy & mask_);
 }
 
-void TerrainGrid::add_ground_point(const Eigen::Vector3d& p) {
+void TerrainGrid::add_ground_point(const Eigen::Vector3d& p, std::int64_t scan) {
   const auto ix = static_cast<std::int32_t>(std::floor(p.x() / config_.cell_m));
   const auto iy = static_cast<std::int32_t>(std::floor(p.y() / config_.cell_m));
   Cell& c = cells_[slot(ix, iy)];
@@ -40,7 +40,9 @@ void TerrainGrid::add_ground_point(const Eigen::Vector3d& p) {
     c = Cell{};
     c.key = key;
     c.first = p.z();
+    c.first_scan = scan;
   }
+  c.last_scan = scan;
   const double d = p.z() - c.first;
   c.sum_n += p.x() - ix * config_.cell_m;
   c.sum_e += p.y() - iy * config_.cell_m;
@@ -108,6 +110,75 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   q.slope_e = x(2);
   q.sigma_m = std::sqrt(cell_var / std::max(1.0, q.cells / 3.0));
   return q;
+}
+
+TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead) const {
+  TerrainRise rise;
+  const double r = std::min(config_.rise_radius_m, 0.45 * config_.cell_m * config_.cells_per_side);
+  const auto ix0 = static_cast<std::int32_t>(std::floor((ahead.x() - r) / config_.cell_m));
+  const auto ix1 = static_cast<std::int32_t>(std::floor((ahead.x() + r) / config_.cell_m));
+  const auto iy0 = static_cast<std::int32_t>(std::floor((ahead.y() - r) / config_.cell_m));
+  const auto iy1 = static_cast<std::int32_t>(std::floor((ahead.y() + r) / config_.cell_m));
+  const Eigen::Vector2d way = below - ahead;
+  const double dist = way.norm();
+  if (dist < 1e-6) {
+    rise.ok = true;
+    return rise;
+  }
+  const Eigen::Vector2d u = way / dist;
+  // Two passes over the cells: the plane d = a + b dn + c de, then its
+  // residuals and the spread of the cells along the way.
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  double wsum = 0.0, s_sum = 0.0;
+  int cells = 0;
+  std::int64_t scan_lo = INT64_MAX, scan_hi = INT64_MIN;
+  const auto each_cell = [&](auto&& f) {
+    for (std::int32_t ix = ix0; ix <= ix1; ++ix) {
+      for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
+        const Cell& c = cells_[slot(ix, iy)];
+        if (c.key != key_of(ix, iy) || c.count < config_.min_points_per_cell) continue;
+        const Eigen::Vector2d pos(ix * config_.cell_m + c.sum_n / c.count - ahead.x(),
+                                  iy * config_.cell_m + c.sum_e / c.count - ahead.y());
+        if (pos.squaredNorm() > r * r) continue;
+        f(c, pos, c.first + c.sum / c.count, static_cast<double>(std::min(c.count, 16)));
+      }
+    }
+  };
+  each_cell([&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+    const Eigen::Vector3d a(1.0, pos.x(), pos.y());
+    ata += w * a * a.transpose();
+    atb += w * mean * a;
+    wsum += w;
+    s_sum += w * pos.dot(u);
+    ++cells;
+    scan_lo = std::min(scan_lo, c.first_scan);
+    scan_hi = std::max(scan_hi, c.last_scan);
+  });
+  if (cells < config_.min_cells) return rise;
+  const Eigen::LDLT<Eigen::Matrix3d> ldlt(ata);
+  if (ldlt.info() != Eigen::Success || std::abs(ldlt.vectorD().minCoeff()) <= 1e-9 * wsum) return rise;
+  const Eigen::Vector3d x = ldlt.solve(atb);
+  const double s_mean = s_sum / wsum;
+  double res = 0.0, var_s = 0.0, scans_per_cell = 0.0;
+  each_cell([&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+    const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
+    res += w * d * d;
+    scans_per_cell += w * static_cast<double>(c.last_scan - c.first_scan + 1);
+    const double s = pos.dot(u) - s_mean;
+    var_s += w * s * s;
+  });
+  var_s /= wsum;
+  rise.scans = static_cast<int>(scan_hi - scan_lo + 1);
+  if (var_s <= 0.0) return rise;
+  // Slope along the way from N scans spread var_s: var(slope) = s^2 / (N var_s),
+  // s the error of one scan: a cell mean averages the scans that crossed it.
+  const double floor = dist * std::tan(config_.attitude_sigma_deg * 3.14159265358979323846 / 180.0);
+  const double s2 = std::max(res / wsum * (scans_per_cell / wsum), floor * floor);
+  rise.delta_d = x(1) * way.x() + x(2) * way.y();
+  rise.sigma_m = dist * std::sqrt(s2 / (rise.scans * var_s));
+  rise.ok = std::isfinite(rise.sigma_m);
+  return rise;
 }
 
 }  // namespace slant

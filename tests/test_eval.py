@@ -51,7 +51,8 @@ class QuickEvaluation(unittest.TestCase):
         self.assertEqual(sorted(m for m, *_ in lines), sorted(self.summary["modes"]))
         for mode, valid, rmse, mx, p95, dist in lines:
             with self.subTest(mode=mode):
-                self.assertGreater(float(valid), 90.0)
+                # The terrain method gives no height until the ground below is known (~2 s of 12).
+                self.assertGreater(float(valid), 75.0)
                 self.assertTrue(0.003 < float(rmse) < 0.3, rmse)  # noise is there, but not metres of error
                 self.assertLessEqual(float(p95), float(mx))
                 # The scan line meets the ground ~14 m ahead at 3 m and kappa 12 deg: no pillar can be seen earlier.

@@ -15,10 +15,13 @@ Pose level_pose(double height_m, double roll_deg = 0, double pitch_deg = 0, doub
   return p;
 }
 
+// The paper's method: a hovering aircraft measures the ground ahead. (The
+// terrain method needs to have flown over the ground: see test_pipeline.)
 HeightEstimate height_after_scans(const Pose& pose, const Mount& mount, int scans,
                                   const test::World& world = {}) {
   PipelineConfig config;
   config.mount = mount;
+  config.height_method = HeightMethod::kPaper;
   Pipeline pipeline(config);
   NavBuffer nav;
   test::fill_nav(nav, pose, 0, scans * kScanPeriodNs + kScanPeriodNs);
@@ -74,38 +77,51 @@ TEST_CASE("the median ignores an obstacle standing in the scan line") {
 }
 
 TEST_CASE("validity goes false with no ground rays and comes back") {
-  for (const HeightMethod method : {HeightMethod::kPaper, HeightMethod::kTerrain}) {
-    INFO("method " << to_string(method));
-    Mount mount;
-    mount.kappa_rad = 12.0 * kDegToRad;
-    PipelineConfig config;
-    config.mount = mount;
-    config.height_method = method;
-    // The filter gives a height once its uncertainty is small: a few scans.
-    const int warm_up = method == HeightMethod::kPaper ? 1 : 3;
-    Pipeline pipeline(config);
-    test::World world;
-    const Pose low = level_pose(3.0);
-    const Pose high = level_pose(12.0);  // centre ray meets the ground 57 m ahead: beyond 30 m
-    std::int64_t t = 0;
-    NavBuffer nav;
-    test::fill_nav(nav, low, 0, 10 * kScanPeriodNs);
-    for (int i = 1; i <= 5; ++i, t += kScanPeriodNs) {
-      CHECK(pipeline.process(world.scan_from(low, mount, t), nav).height.valid() == (i >= warm_up));
-    }
-    NavBuffer nav_high;
-    test::fill_nav(nav_high, high, t, t + 40 * kScanPeriodNs);
-    HeightEstimate gone;
-    for (int i = 0; i < 30; ++i, t += kScanPeriodNs) gone = pipeline.process(world.scan_from(high, mount, t), nav_high).height;
-    CHECK_FALSE(gone.valid());
-    CHECK(gone.status == HeightStatus::kTooHigh);
-    NavBuffer nav_back;
-    test::fill_nav(nav_back, low, t, t + 10 * kScanPeriodNs);
-    HeightEstimate back;
-    for (int i = 1; i <= warm_up; ++i, t += kScanPeriodNs) back = pipeline.process(world.scan_from(low, mount, t), nav_back).height;
-    REQUIRE(back.valid());
-    CHECK(back.height_m == Approx(3.0).margin(0.005));
+  Mount mount;
+  mount.kappa_rad = 12.0 * kDegToRad;
+  PipelineConfig config;
+  config.mount = mount;
+  config.height_method = HeightMethod::kPaper;
+  Pipeline pipeline(config);
+  test::World world;
+  const Pose low = level_pose(3.0);
+  const Pose high = level_pose(12.0);  // centre ray meets the ground 57 m ahead: beyond 30 m
+  std::int64_t t = 0;
+  NavBuffer nav;
+  test::fill_nav(nav, low, 0, 10 * kScanPeriodNs);
+  for (int i = 1; i <= 5; ++i, t += kScanPeriodNs) {
+    REQUIRE(pipeline.process(world.scan_from(low, mount, t), nav).height.valid());
   }
+  NavBuffer nav_high;
+  test::fill_nav(nav_high, high, t, t + 10 * kScanPeriodNs);
+  const HeightEstimate gone = pipeline.process(world.scan_from(high, mount, t), nav_high).height;
+  CHECK_FALSE(gone.valid());
+  CHECK(gone.status == HeightStatus::kTooHigh);
+  t += 10 * kScanPeriodNs;
+  NavBuffer nav_back;
+  test::fill_nav(nav_back, low, t, t + 10 * kScanPeriodNs);
+  const HeightEstimate back = pipeline.process(world.scan_from(low, mount, t), nav_back).height;
+  REQUIRE(back.valid());
+  CHECK(back.height_m == Approx(3.0).margin(0.005));
+}
+
+TEST_CASE("terrain method: hovering where it never flew, the ground below is not seen") {
+  Mount mount;
+  mount.kappa_rad = 12.0 * kDegToRad;
+  PipelineConfig config;
+  config.mount = mount;
+  config.height_method = HeightMethod::kTerrain;
+  Pipeline pipeline(config);
+  test::World world;
+  const Pose hover = level_pose(3.0);
+  NavBuffer nav;
+  test::fill_nav(nav, hover, 0, 50 * kScanPeriodNs);
+  HeightEstimate h;
+  for (int i = 0; i < 40; ++i) h = pipeline.process(world.scan_from(hover, mount, i * kScanPeriodNs), nav).height;
+  // One scan line 14 m ahead says nothing about a slope between there and below.
+  CHECK_FALSE(h.valid());
+  CHECK(h.status == HeightStatus::kGroundNotSeen);
+  CHECK(std::string(to_string(h.status)) == "ground below not seen");
 }
 
 TEST_CASE("no navigation and a steep attitude are named as the reason") {

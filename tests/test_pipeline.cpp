@@ -47,10 +47,17 @@ TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
   int obstacle_points = 0;
   int misclassified_ground = 0;
   fly(f, 260, [&](const ScanResult& r, const Pose& pose, const Pipeline&) {
-    if (r.scan_index >= 3) {  // the height filter gives a height once it is sure enough
-      REQUIRE(r.height.valid());
+    // A height once the filter is sure enough: from the ground ahead with the
+    // ground's rise, then from the ground below once the aircraft is above it
+    // (the scan line starts 14.1 m ahead: 113 scans at 5 m/s).
+    if (r.height.valid()) {
       CHECK(r.height.height_m == Approx(3.0).margin(0.01));
+      CHECK(r.height.sigma_m < 0.1);
+    } else {
+      CHECK(r.height.status == HeightStatus::kGroundNotSeen);
+      CHECK(r.scan_index < 113);
     }
+    if (r.scan_index > 120) CHECK(r.height.source == HeightSource::kTerrain);
     for (int i = 0; i < r.n_points; ++i) {
       const ClassifiedPoint& p = r.points[static_cast<std::size_t>(i)];
       if (p.cls == PointClass::kObstacle) {

@@ -14,7 +14,7 @@ double sloped_d(double n) { return -std::tan(5.0 * 3.14159265358979 / 180.0) * n
 
 void scan_ground(TerrainGrid& g, double n0, double n1, double e0, double e1) {
   for (double n = n0; n <= n1; n += 0.1) {
-    for (double e = e0; e <= e1; e += 0.1) g.add_ground_point(Eigen::Vector3d(n, e, sloped_d(n)));
+    for (double e = e0; e <= e1; e += 0.1) g.add_ground_point(Eigen::Vector3d(n, e, sloped_d(n)), static_cast<std::int64_t>(n * 8));
   }
 }
 }  // namespace
@@ -52,7 +52,7 @@ TEST_CASE("the grid is a ring that moves with the aircraft: old places are forgo
   REQUIRE(g.ground_below(0.0, 0.0).ok);
   // 32 m north the same slots are reused for new ground 3 m lower.
   for (double n = 31.0; n <= 33.0; n += 0.1) {
-    for (double e = -1.0; e <= 1.0; e += 0.1) g.add_ground_point(Eigen::Vector3d(n, e, 3.0));
+    for (double e = -1.0; e <= 1.0; e += 0.1) g.add_ground_point(Eigen::Vector3d(n, e, 3.0), 1000);
   }
   CHECK_FALSE(g.ground_below(0.0, 0.0).ok);
   const TerrainQuery q = g.ground_below(32.0, 0.0);

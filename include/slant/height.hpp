@@ -16,6 +16,7 @@ enum class HeightStatus {
   kTooSteep,          // tilt beyond max_tilt: the rays do not look at the ground below
   kTooHigh,           // the downward rays return nothing: ground beyond the range
   kTooFewGroundRays,  // too few returns that can be ground (dropouts, obstacles, fog)
+  kGroundNotSeen,     // terrain method: the ground below not seen well enough yet (e.g. hovering where it never flew)
 };
 const char* to_string(HeightStatus s);
 

@@ -108,7 +108,6 @@ class Pipeline {
   HeightEstimator height_;
   TerrainGrid terrain_;
   HeightFilter height_filter_;
-  HeightSource last_height_source_ = HeightSource::kNone;
   GroundSeparator ground_;
   BoxMerger boxes_;
   GateScorer gate_;

@@ -18,6 +18,22 @@ struct TerrainConfig {
   double query_radius_m = 1.5;  // cells used for the ground below
   int min_cells = 6;            // cells with data needed within the radius
   int min_points_per_cell = 2;
+  // Where the ground below has not been seen yet, the per-scan height (of the
+  // ground ahead) is corrected by the rise of the ground between there and
+  // below, from the plane through the ground seen within this radius.
+  double rise_radius_m = 20.0;
+  // Attitude error of the navigation: an error common to one scan's points
+  // that grows with their distance, the floor of the residual spread (the
+  // independent data of that plane are scans, not points).
+  double attitude_sigma_deg = 0.5;
+};
+
+// How much the ground below lies lower (d larger) than the ground ahead.
+struct TerrainRise {
+  bool ok = false;
+  double delta_d = 0.0;  // ground_d(below) - ground_d(ahead) [m]
+  double sigma_m = 0.0;
+  int scans = 0;         // scans behind the estimate
 };
 
 struct TerrainQuery {
@@ -33,11 +49,15 @@ class TerrainGrid {
  public:
   explicit TerrainGrid(const TerrainConfig& config = {});  // allocates once
 
-  void add_ground_point(const Eigen::Vector3d& p_ned);
+  // scan: index of the scan the point belongs to (its errors are common to the scan).
+  void add_ground_point(const Eigen::Vector3d& p_ned, std::int64_t scan);
   // Ground below (n, e): a weighted plane through the cells within the radius,
   // evaluated at the centre (unbiased on a slope even with one-sided data).
   // Not ok where the ground below has not been seen (yet).
   TerrainQuery ground_below(double n, double e) const;
+  // The rise from the ground ahead to the ground below, with its uncertainty
+  // (large while few scans span the way: a single scan line fits any slope).
+  TerrainRise rise_between(const Eigen::Vector2d& below_ne, const Eigen::Vector2d& ahead_ne) const;
   void clear();
 
  private:
@@ -49,6 +69,8 @@ class TerrainGrid {
     double sum_n = 0.0;  // point positions within the cell, for the plane fit
     double sum_e = 0.0;
     std::int32_t count = 0;
+    std::int64_t first_scan = 0;
+    std::int64_t last_scan = 0;
   };
   std::size_t slot(std::int32_t ix, std::int32_t iy) const;
 
