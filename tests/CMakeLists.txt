@@ -103,3 +103,17 @@ if(TARGET slant-sim AND TARGET slant-replay)
                        ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 120)
 endif()
 # --- end eval
+
+# --- daemon (apps/slantd)
+slant_test(test_slantd LIBS slant_daemon)
+# End to end with pymavlink as the peer: slantd + slant-emulator on a real pty and
+# real loopback sockets. RUN_SERIAL: they measure timing and should not load each other.
+add_dependencies(test_slantd slantd slant-emulator slant_mavlink_python)
+foreach(mode height-gate nav-loss bad-input unplug deadlines)
+  add_test(NAME slantd_${mode}
+           COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_peer.py ${mode}
+                   $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
+  set_tests_properties(slantd_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+endforeach()
+# --- end daemon

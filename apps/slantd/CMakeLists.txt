@@ -1,0 +1,27 @@
+# slantd — the 40 Hz onboard daemon. slant_daemon holds everything but main()
+# so the tests can drive its parts directly.
+add_library(slant_daemon STATIC
+  daemon.cpp
+  outputs.cpp
+  recorder.cpp
+  realtime.cpp
+  scanner_link.cpp
+  schedule.cpp
+  sim_emulator.cpp)
+target_include_directories(slant_daemon PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(slant_daemon PUBLIC slant::onboard slant::slog slant::mavlink slant::hokuyo
+                                          Threads::Threads)
+slant_warnings(slant_daemon)
+
+add_executable(slantd main.cpp)
+target_link_libraries(slantd PRIVATE slant_daemon slant::sim slant_cli)
+slant_warnings(slantd)
+# --sim starts slant-emulator from slantd's own directory (tools/ is configured
+# after apps/, so the dependency is named, not tested with if(TARGET)).
+add_dependencies(slantd slant-emulator)
+
+# make install: the daemon, its default configuration and a systemd unit.
+configure_file(slantd.service.in ${CMAKE_CURRENT_BINARY_DIR}/slantd.service @ONLY)
+install(TARGETS slantd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES slantd.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/slant)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/slantd.service DESTINATION lib/systemd/system)

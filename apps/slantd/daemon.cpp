@@ -1,0 +1,606 @@
+#include "daemon.hpp"
+
+#include <netinet/in.h>
+#include <poll.h>
+#include <time.h>
+
+#include <algorithm>
+#include <cinttypes>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <cstring>
+#include <iomanip>
+#include <limits>
+#include <sstream>
+
+#include "slant/slog/format.hpp"
+
+namespace slant::daemon {
+
+namespace {
+
+constexpr int kNavDatagramsPerWake = 64;  // bound on the work one wake-up may do
+constexpr int kBoxesPerOutput = 32;       // nearest boxes sent per box output
+constexpr double kBoxOutputHz = 5.0;
+constexpr std::uint8_t kSeverityError = 3;
+constexpr std::uint8_t kSeverityWarning = 4;
+constexpr std::uint8_t kMavStateCritical = 5;
+
+std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
+
+const char* scanner_state_name(mavlink::ScannerState s) {
+  switch (s) {
+    case mavlink::ScannerState::kUnknown: return "unknown";
+    case mavlink::ScannerState::kConnecting: return "connecting";
+    case mavlink::ScannerState::kStarting: return "starting";
+    case mavlink::ScannerState::kStreaming: return "streaming";
+    case mavlink::ScannerState::kStalled: return "stalled";
+    case mavlink::ScannerState::kFailed: return "failed";
+  }
+  return "?";
+}
+
+const char* gate_state_name(mavlink::GateState s) {
+  switch (s) {
+    case mavlink::GateState::kNone: return "none";
+    case mavlink::GateState::kTentative: return "tentative";
+    case mavlink::GateState::kConfirmed: return "confirmed";
+    case mavlink::GateState::kPassed: return "passed";
+  }
+  return "?";
+}
+
+double ms(std::int64_t ns) { return static_cast<double>(ns) * 1e-6; }
+
+}  // namespace
+
+Daemon::Daemon(const DaemonOptions& options)
+    : options_(options),
+      config_(options.config),
+      period_ns_(to_ns(1.0 / options.config.realtime.rate_hz)),
+      nav_timeout_ns_(to_ns(options.config.links.nav_timeout_s)),
+      sender_(static_cast<std::uint8_t>(options.config.links.sysid),
+              static_cast<std::uint8_t>(options.config.links.compid),
+              options.config.links.mavlink1 ? mavlink::Protocol::kV1 : mavlink::Protocol::kV2),
+      schedule_(to_ns(1.0 / options.config.realtime.rate_hz)),
+      log_(128) {
+  if (!(config_.realtime.rate_hz > 0.0) || config_.realtime.rate_hz > 1000.0) {
+    throw StartupError("[realtime] rate_hz: must be within (0, 1000]");
+  }
+  std::string e = nav_socket_.bind(config_.links.nav_udp);
+  if (!e.empty()) throw StartupError("navigation link (--nav-udp / [links] nav_udp): " + e);
+  bool port_given = false;
+  if (!mavlink::parse_udp_address(config_.links.out_udp, out_to_, port_given) || !port_given) {
+    throw StartupError("output link (--out-udp / [links] out_udp): '" + config_.links.out_udp +
+                       "' is not a numeric IP:PORT");
+  }
+  e = out_socket_.open_unbound(out_to_.ss_family == AF_INET6);
+  if (!e.empty()) throw StartupError("output link: " + e);
+  if (!config_.links.signing_key_hex.empty()) {
+    const mavlink::NavDecoderConfig nc = nav_decoder_config(config_.links);
+    sender_.enable_signing(*nc.signing_key, 0, mavlink::signing_timestamp_now());
+  }
+  try {
+    chain_ = std::make_unique<OnboardChain>(
+        config_, [this](const ScanResult& r, const Scan&, std::int64_t t_arrival_ns) {
+          on_scan(r, t_arrival_ns);
+        });
+  } catch (const std::exception& ex) {
+    throw StartupError(std::string("navigation decoder: ") + ex.what());
+  }
+  const std::string record_path =
+      options_.record_path.empty() ? config_.recording.path : options_.record_path;
+  if (!record_path.empty()) {
+    recorder_ = std::make_unique<Recorder>(
+        record_path, to_ns(config_.recording.fsync_interval_s),
+        static_cast<std::size_t>(std::max(16, config_.recording.queue_records)));
+  }
+  height_range_ = height_range(config_.pipeline.mount.kappa_rad, config_.pipeline.max_range_m);
+  sectors_.max_cm = static_cast<std::uint16_t>(
+      std::clamp(config_.pipeline.max_range_m * 100.0, 100.0, 60000.0));
+  sectors_.kappa_rad = config_.pipeline.mount.kappa_rad;
+  datagram_.resize(65536);  // the largest UDP datagram: nothing is ever cut short
+  box_order_.reserve(static_cast<std::size_t>(std::max(1, config_.pipeline.boxes.capacity)));
+}
+
+Daemon::~Daemon() {
+  if (scanner_) scanner_->stop();
+  housekeeping_stop_.store(true);
+  housekeeping_thread_.join();
+  if (recorder_) recorder_->stop();
+}
+
+void Daemon::set_scanner(std::unique_ptr<hokuyo::Transport> transport) {
+  scanner_ = std::make_unique<ScannerLink>(std::move(transport), driver_config(config_.scanner),
+                                           config_.realtime,
+                                           recorder_ ? &recorder_->scanner_queue() : nullptr);
+}
+
+std::string Daemon::meta_text(bool must, bool& ready) const {
+  const bool known = scanner_ && scanner_->counters().has_parameters.load(std::memory_order_acquire);
+  ready = known || must;
+  if (!ready) return {};
+  Config c = config_;
+  c.links.signing_key_hex.clear();  // a recording must not carry the key
+  std::ostringstream o;
+  o << "# recorded by slantd " << "\n[sensor]\nmodel = \"" << (known ? scanner_->model() : "")
+    << "\"\n";
+  if (!known) o << "# the sensor had not answered PP when the recording began\n";
+  o << "\n[daemon]\nsoftware = \"slantd\"\nrate_hz = " << config_.realtime.rate_hz << "\n";
+  if (!options_.meta_note.empty()) {
+    o << "note = \"";
+    for (char ch : options_.meta_note) {
+      if (ch == '"' || ch == '\\') o << '\\';
+      if (ch != '\n') o << ch;
+    }
+    o << "\"\n";
+  }
+  o << "\n" << to_toml(c);
+  return o.str();
+}
+
+bool Daemon::nav_fresh(std::int64_t now_ns, std::int64_t* age_ns) const {
+  const NavBuffer& nav = chain_->nav();
+  if (!nav.has_attitude() || !nav.has_position()) {
+    if (age_ns) *age_ns = -1;
+    return false;
+  }
+  const std::int64_t newest = std::min(nav.newest_attitude_ns(), nav.newest_position_ns());
+  const std::int64_t age = std::max<std::int64_t>(0, now_ns - newest);
+  if (age_ns) *age_ns = age;
+  return age <= nav_timeout_ns_;
+}
+
+int Daemon::run(const std::atomic<bool>& stop) {
+  if (!scanner_) throw StartupError("no scanner link set");
+  for (const std::string& line : apply_memory_lock(config_.realtime)) {
+    std::fprintf(stderr, "slantd: %s\n", line.c_str());
+  }
+  for (const std::string& line : apply_thread_realtime(config_.realtime, "loop")) {
+    std::fprintf(stderr, "slantd: %s\n", line.c_str());
+  }
+  if (recorder_) {
+    recorder_->start([this](std::string& meta, bool must) {
+      bool ready = false;
+      meta = meta_text(must, ready);
+      return ready;
+    });
+  }
+  scanner_->start();
+  housekeeping_stop_.store(false);
+  housekeeping_thread_.start([this] { housekeeping(); });
+
+  start_ns_ = monotonic_now_ns();
+  next_second_ns_ = start_ns_ + 1'000'000'000;
+  record_event(start_ns_, "slantd: started");
+  schedule_.start(start_ns_ + period_ns_);
+  const std::int64_t duration_ns = options_.duration_s > 0 ? to_ns(options_.duration_s) : 0;
+  log("running at %.1f Hz; scanner %s; navigation on %s (port %u); results to %s",
+      config_.realtime.rate_hz, scanner_->link_name().c_str(), config_.links.nav_udp.c_str(),
+      static_cast<unsigned>(nav_port()), config_.links.out_udp.c_str());
+
+  while (!stop.load(std::memory_order_relaxed)) {
+    const std::int64_t deadline = schedule_.deadline_ns();
+    timer_.acknowledge();  // an expiry left from an overrun cycle is stale
+    timer_.arm(deadline);
+    std::int64_t now = monotonic_now_ns();
+    while (now < deadline && !stop.load(std::memory_order_relaxed)) {
+      std::array<pollfd, 2> fds{{{timer_.fd(), POLLIN, 0}, {nav_socket_.fd(), POLLIN, 0}}};
+      const timespec guard{1, 0};
+      ::ppoll(fds.data(), fds.size(), &guard, nullptr);
+      // Navigation is read as it comes, so each datagram is stamped on arrival.
+      if (fds[1].revents & POLLIN) drain_nav(kNavDatagramsPerWake);
+      if (fds[0].revents & POLLIN) timer_.acknowledge();
+      now = monotonic_now_ns();
+    }
+    if (stop.load(std::memory_order_relaxed)) break;
+    wake_.add(now - deadline);
+    cycle(now);
+    const std::int64_t end = monotonic_now_ns();
+    cycle_.add(end - now);
+    const std::int64_t missed = schedule_.finish_cycle(end);
+    if (missed > 0) {
+      log("cycle %" PRIu64 " overran: %.2f ms of work after a %.2f ms late wake-up; %" PRId64
+          " deadline%s skipped",
+          cycle_index_, ms(end - now), ms(now - deadline), missed, missed == 1 ? "" : "s");
+    }
+    if (duration_ns > 0 && end - start_ns_ >= duration_ns) break;
+  }
+
+  scanner_->stop();
+  const std::int64_t end_ns = monotonic_now_ns();
+  take_events(end_ns);
+  update_status(end_ns);
+  record_event(end_ns, "slantd: stopped");
+  housekeeping_stop_.store(true);
+  housekeeping_thread_.join();
+  int rc = 0;
+  if (recorder_) {
+    recorder_->stop();
+    status_.records_written = recorder_->counters().written.load();
+    const std::string error = recorder_->error();
+    if (!error.empty()) {
+      std::fprintf(stderr, "slantd: recording: %s\n", error.c_str());
+      rc = 1;
+    }
+  }
+  return rc;
+}
+
+void Daemon::cycle(std::int64_t now_ns) {
+  ++cycle_index_;
+  scans_this_cycle_ = 0;
+  drain_nav(kNavDatagramsPerWake);
+  take_events(now_ns);
+  take_scans(now_ns);
+
+  const bool nav_ok = nav_fresh(now_ns, nullptr);
+  if (nav_ok != last_nav_ok_) {
+    if (nav_ok) {
+      log("navigation %s", nav_ever_ok_ ? "fresh again" : "received");
+      if (nav_ever_ok_) statustext(mavlink::kMavSeverityInfo, "slant: navigation back");
+      nav_ever_ok_ = true;
+    } else {
+      log("navigation lost: nothing newer than %.0f ms; height and positions invalid",
+          ms(nav_timeout_ns_));
+      statustext(kSeverityError, "slant: navigation lost, outputs invalid");
+    }
+    last_nav_ok_ = nav_ok;
+  }
+  const mavlink::ScannerState scanner = scanner_->state(now_ns, period_ns_);
+  if (scanner != last_scanner_) {
+    if (scanner == mavlink::ScannerState::kStalled) {
+      statustext(kSeverityWarning, "slant: scanner stalled");
+    }
+    last_scanner_ = scanner;
+  }
+
+  if (nav_ok) publish_obstacles(now_ns);
+  const auto box_every = static_cast<std::uint64_t>(
+      std::max(1L, std::lround(config_.realtime.rate_hz / kBoxOutputHz)));
+  if (nav_ok && cycle_index_ % box_every == 0) publish_boxes_and_gate(now_ns);
+  if (now_ns >= next_second_ns_) {
+    // On the 1 s grid from the start, whatever cycles were skipped.
+    next_second_ns_ += ((now_ns - next_second_ns_) / 1'000'000'000 + 1) * 1'000'000'000;
+    update_status(now_ns);
+    publish_health(now_ns);
+  }
+}
+
+void Daemon::drain_nav(std::int64_t budget) {
+  mavlink::Datagram dg;
+  while (budget-- > 0 && nav_socket_.receive(datagram_.data(), datagram_.size(), dg)) {
+    if (dg.truncated) ++nav_truncated_;
+    if (recorder_ && !recorder_->loop_queue().push(static_cast<std::uint8_t>(slog::Channel::kNavRx),
+                                                   dg.arrival_ns, datagram_.data(), dg.size)) {
+      ++record_drops_;
+    }
+    chain_->nav_datagram(datagram_.data(), dg.size, dg.arrival_ns,
+                         reinterpret_cast<const sockaddr*>(&dg.from), dg.from_len);
+  }
+}
+
+void Daemon::take_events(std::int64_t now_ns) {
+  if (!scanner_) return;
+  SpscRing<hokuyo::DriverEvent>& events = scanner_->events();
+  for (std::size_t n = 0; n < ScannerLink::kEventQueue; ++n) {
+    const hokuyo::DriverEvent* e = events.front();
+    if (!e) break;
+    ++events_seen_;
+    record_event(e->t_ns ? e->t_ns : now_ns, e->text);
+    switch (e->kind) {
+      case hokuyo::DriverEvent::Kind::kFault: {
+        ++faults_seen_[static_cast<std::size_t>(e->fault)];
+        log("scanner fault (%s): %s", hokuyo::fault_name(e->fault), e->text);
+        char text[51];
+        std::snprintf(text, sizeof text, "slant: scanner %s", hokuyo::fault_name(e->fault));
+        statustext(kSeverityError, text);
+        break;
+      }
+      case hokuyo::DriverEvent::Kind::kStreaming:
+        log("scanner streaming: %s", e->text);
+        statustext(mavlink::kMavSeverityInfo, "slant: scanner streaming");
+        break;
+      case hokuyo::DriverEvent::Kind::kNote: log("scanner: %s", e->text); break;
+    }
+    events.pop();
+  }
+}
+
+void Daemon::take_scans(std::int64_t now_ns) {
+  (void)now_ns;
+  SpscRing<TimedScan>& scans = scanner_->scans();
+  for (std::size_t n = 0; n < ScannerLink::kScanQueue; ++n) {
+    const TimedScan* s = scans.front();
+    if (!s) break;
+    chain_->scan(s->scan, s->t_arrival_ns);  // calls on_scan()
+    scans.pop();
+  }
+}
+
+void Daemon::on_scan(const ScanResult& r, std::int64_t t_arrival_ns) {
+  (void)t_arrival_ns;
+  ++scans_this_cycle_;
+  if (r.pose_status == PoseStatus::kOk) {
+    last_pose_ = r.pose;
+    last_pose_ns_ = r.t_ns;
+    have_pose_ = true;
+    gate_.update(r, config_.pipeline.gate_method);
+  }
+  // Height only from fresh navigation, never a stale one dressed as valid.
+  if (r.height.valid() && nav_fresh(monotonic_now_ns(), nullptr)) {
+    const mavlink::DistanceSensor m = distance_sensor_message(r.height, r.t_ns, height_range_);
+    send(sender_.encode_distance_sensor(frame_.data(), frame_.size(), m));
+    ++distance_sensor_sent_;
+  }
+}
+
+void Daemon::publish_obstacles(std::int64_t now_ns) {
+  (void)now_ns;
+  if (scans_this_cycle_ == 0 || !have_pose_) return;
+  obstacle_distance_message(chain_->pipeline().boxes(), last_pose_, last_pose_ns_, sectors_,
+                            obstacle_distance_);
+  const mavlink::Protocol p = sender_.protocol();
+  sender_.set_protocol(mavlink::Protocol::kV2);  // v2-only message
+  send(sender_.encode_obstacle_distance(frame_.data(), frame_.size(), obstacle_distance_));
+  sender_.set_protocol(p);
+}
+
+void Daemon::publish_boxes_and_gate(std::int64_t now_ns) {
+  if (!have_pose_) return;
+  const BoxMerger& boxes = chain_->pipeline().boxes();
+  box_order_.clear();
+  const Eigen::Vector2d p = last_pose_.p_ned.head<2>();
+  for (int i = 0; i < boxes.size() && box_order_.size() < box_order_.capacity(); ++i) {
+    box_order_.emplace_back((boxes[i].centroid().head<2>() - p).squaredNorm(), i);
+  }
+  const auto n = std::min<std::size_t>(box_order_.size(), kBoxesPerOutput);
+  std::partial_sort(box_order_.begin(), box_order_.begin() + static_cast<std::ptrdiff_t>(n),
+                    box_order_.end());
+  const mavlink::Protocol proto = sender_.protocol();
+  sender_.set_protocol(mavlink::Protocol::kV2);
+  const std::int64_t since_scan = chain_->pipeline().result().scan_index -
+                                  static_cast<std::int64_t>(config_.realtime.rate_hz / kBoxOutputHz);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Box& b = boxes[box_order_[k].second];
+    std::uint8_t flags = 0;
+    if (b.first_scan > since_scan) flags |= mavlink::kBoxNew;
+    if (gate_.has_gate() && (b.id == gate_.left_id() || b.id == gate_.right_id())) {
+      flags |= mavlink::kBoxGatePillar;
+    }
+    const mavlink::ObstacleBox m =
+        box_message(b, now_ns, static_cast<std::uint16_t>(n), flags);
+    send(sender_.encode_obstacle_box(frame_.data(), frame_.size(), m));
+  }
+  if (gate_.has_gate()) {
+    const mavlink::Gate g = gate_.message(boxes);
+    send(sender_.encode_gate(frame_.data(), frame_.size(), g));
+  }
+  sender_.set_protocol(proto);
+}
+
+void Daemon::publish_health(std::int64_t now_ns) {
+  const Status& s = status_;
+  mavlink::Heartbeat hb;
+  hb.type = mavlink::kMavTypeOnboardController;
+  hb.autopilot = mavlink::kMavAutopilotInvalid;
+  hb.system_status = (s.scanner == mavlink::ScannerState::kStreaming && s.nav_ok)
+                         ? mavlink::kMavStateActive
+                         : kMavStateCritical;
+  send(sender_.encode_heartbeat(frame_.data(), frame_.size(), hb));
+
+  mavlink::Health h;
+  h.time_usec = boot_us(now_ns);
+  h.cycle_time_last_us = static_cast<std::uint32_t>(s.cycle_last_ns / 1000);
+  h.cycle_time_worst_us = static_cast<std::uint32_t>(s.cycle_worst_ns / 1000);
+  h.deadline_misses = static_cast<std::uint32_t>(s.missed_deadlines);
+  h.scans_processed = static_cast<std::uint32_t>(s.scans_processed);
+  h.scans_dropped = static_cast<std::uint32_t>(s.drops.total());
+  h.nav_age_ms = s.nav_age_ms < 0 ? UINT32_MAX
+                                  : static_cast<std::uint32_t>(std::min<std::int64_t>(
+                                        s.nav_age_ms, UINT32_MAX - 1));
+  h.boxes = static_cast<std::uint16_t>(std::min(s.boxes, 65535));
+  h.scanner_state = s.scanner;
+  h.flags = static_cast<std::uint8_t>((s.height_valid ? mavlink::kHealthHeightValid : 0) |
+                                      (s.nav_ok ? mavlink::kHealthNavOk : 0) |
+                                      (s.scanner == mavlink::ScannerState::kStreaming
+                                           ? mavlink::kHealthScannerOk
+                                           : 0) |
+                                      (recorder_ && !recorder_->open_failed()
+                                           ? mavlink::kHealthRecording
+                                           : 0));
+  h.height_m = s.height_valid ? static_cast<float>(s.height_m)
+                              : std::numeric_limits<float>::quiet_NaN();
+  const mavlink::Protocol proto = sender_.protocol();
+  sender_.set_protocol(mavlink::Protocol::kV2);
+  send(sender_.encode_health(frame_.data(), frame_.size(), h));
+  sender_.set_protocol(proto);
+}
+
+void Daemon::update_status(std::int64_t now_ns) {
+  Status& s = status_;
+  s.t_ns = now_ns;
+  s.uptime_s = static_cast<double>(now_ns - start_ns_) * 1e-9;
+  std::int64_t age = -1;
+  s.nav_ok = nav_fresh(now_ns, &age);
+  s.nav_age_ms = age < 0 ? -1 : age / 1'000'000;
+  s.scanner = scanner_->state(now_ns, period_ns_);
+  const ScanResult& r = chain_->pipeline().result();
+  const ScannerCounters& sc = scanner_->counters();
+  const bool recent_scan =
+      now_ns - sc.last_scan_ns.load(std::memory_order_relaxed) <= 3 * period_ns_;
+  s.height_valid = r.height.valid() && s.nav_ok && recent_scan;
+  s.height_m = r.height.height_m;
+  s.height_sigma_m = r.height.sigma_m;
+  s.boxes = chain_->pipeline().boxes().size();
+  s.gate_state = gate_.state();
+  if (gate_.has_gate()) {
+    s.gate_n = gate_.center_ned().x();
+    s.gate_e = gate_.center_ned().y();
+    s.gate_width_m = gate_.width_m();
+    s.gate_hits = gate_.hits();
+  }
+  s.cycles = schedule_.cycles();
+  s.missed_deadlines = schedule_.missed_deadlines();
+  s.late_cycles = schedule_.late_cycles();
+  s.cycle_last_ns = cycle_.last_ns();
+  s.cycle_worst_ns = cycle_.max_ns();
+  s.wake_p50_ns = wake_.quantile_ns(0.5);
+  s.wake_p99_ns = wake_.quantile_ns(0.99);
+  s.wake_max_ns = wake_.max_ns();
+  const ChainCounters& cc = chain_->counters();
+  s.scans_per_s = cc.scans_processed - scans_at_last_second_;
+  scans_at_last_second_ = cc.scans_processed;
+  s.scans_processed = cc.scans_processed;
+  s.drops.damaged = sc.scans_damaged.load(std::memory_order_relaxed);
+  s.drops.queue_full = sc.scans_queue_full.load(std::memory_order_relaxed);
+  s.drops.no_navigation = cc.scans_without_nav;
+  s.scanner_restarts = sc.restarts.load(std::memory_order_relaxed);
+  const mavlink::NavCounters& nc = chain_->nav_decoder().counters();
+  s.nav_datagrams = nc.datagrams;
+  s.nav_samples = cc.nav_samples;
+  s.nav_dropped = nc.dropped;
+  s.nav_truncated = nav_truncated_;
+  s.out_messages = out_messages_;
+  s.out_send_errors = out_send_errors_;
+  s.distance_sensor_sent = distance_sensor_sent_;
+  s.record_drops = record_drops_ + sc.record_drops.load(std::memory_order_relaxed);
+  s.records_written = recorder_ ? recorder_->counters().written.load() : 0;
+  s.log_lines_lost = log_lost_.load(std::memory_order_relaxed);
+  // Hand a copy to the printer; if it holds the lock right now, next second.
+  if (status_mutex_.try_lock()) {
+    shared_status_ = s;
+    status_mutex_.unlock();
+    status_fresh_.store(true, std::memory_order_release);
+  }
+}
+
+Status Daemon::status_copy() const {
+  std::lock_guard<std::mutex> lock(status_mutex_);
+  return shared_status_;
+}
+
+void Daemon::send(std::size_t frame_bytes) {
+  if (frame_bytes == 0) return;
+  const std::int64_t t = monotonic_now_ns();
+  if (out_socket_.send_to(frame_.data(), frame_bytes, out_to_)) {
+    ++out_messages_;
+  } else {
+    ++out_send_errors_;
+  }
+  if (recorder_ && !recorder_->loop_queue().push(static_cast<std::uint8_t>(slog::Channel::kOutTx),
+                                                 t, frame_.data(), frame_bytes)) {
+    ++record_drops_;
+  }
+}
+
+void Daemon::statustext(std::uint8_t severity, const char* text) {
+  send(sender_.encode_statustext(frame_.data(), frame_.size(), severity, text));
+}
+
+void Daemon::log(const char* fmt, ...) {
+  LogLine* slot = log_.begin_push();
+  if (!slot) {
+    log_lost_.fetch_add(1, std::memory_order_relaxed);
+    return;
+  }
+  va_list args;
+  va_start(args, fmt);
+  std::vsnprintf(slot->text, sizeof slot->text, fmt, args);
+  va_end(args);
+  log_.commit_push();
+}
+
+void Daemon::record_event(std::int64_t t_ns, const char* text) {
+  if (!recorder_) return;
+  if (!recorder_->loop_queue().push(static_cast<std::uint8_t>(slog::Channel::kEvent), t_ns, text,
+                                    std::strlen(text))) {
+    ++record_drops_;
+  }
+}
+
+void Daemon::housekeeping() {
+  std::int64_t next_watchdog = monotonic_now_ns() + 1'000'000'000;
+  while (true) {
+    const bool stopping = housekeeping_stop_.load();
+    while (const LogLine* line = log_.front()) {
+      std::fprintf(stderr, "slantd: %s\n", line->text);
+      log_.pop();
+    }
+    if (status_fresh_.exchange(false, std::memory_order_acq_rel) && options_.print_status &&
+        !stopping) {
+      const Status s = status_copy();
+      char height[48];
+      if (s.height_valid) {
+        std::snprintf(height, sizeof height, "%.2f m", s.height_m);
+      } else {
+        std::snprintf(height, sizeof height, "invalid");
+      }
+      char nav[40];
+      if (s.nav_age_ms < 0) {
+        std::snprintf(nav, sizeof nav, "none");
+      } else {
+        std::snprintf(nav, sizeof nav, "%s %" PRId64 " ms", s.nav_ok ? "ok" : "STALE",
+                      s.nav_age_ms);
+      }
+      char gate[96];
+      if (s.gate_state != mavlink::GateState::kNone) {
+        std::snprintf(gate, sizeof gate, "%s (%.2f, %.2f) %.2f m %d hits",
+                      gate_state_name(s.gate_state), s.gate_n, s.gate_e, s.gate_width_m,
+                      s.gate_hits);
+      } else {
+        std::snprintf(gate, sizeof gate, "none");
+      }
+      std::printf("slantd: t=%.1f s | height %s | nav %s | scanner %s %" PRIu64
+                  "/s | boxes %d | gate %s | cycles %" PRIu64 " missed %" PRIu64
+                  " | cycle %.2f ms worst %.2f ms | wake p99 %.3f ms max %.3f ms\n",
+                  s.uptime_s, height, nav, scanner_state_name(s.scanner), s.scans_per_s, s.boxes,
+                  gate, s.cycles, s.missed_deadlines, ms(s.cycle_last_ns), ms(s.cycle_worst_ns),
+                  ms(s.wake_p99_ns), ms(s.wake_max_ns));
+      std::fflush(stdout);
+    }
+    if (stopping) break;
+    const std::int64_t now = monotonic_now_ns();
+    if (watchdog_ && now >= next_watchdog) {
+      next_watchdog = now + 1'000'000'000;
+      const std::string problem = watchdog_();
+      if (!problem.empty()) std::fprintf(stderr, "slantd: %s\n", problem.c_str());
+    }
+    const timespec pause{0, 50'000'000};
+    ::nanosleep(&pause, nullptr);
+  }
+}
+
+std::string Daemon::summary() const {
+  const Status& s = status_;
+  std::ostringstream o;
+  o.setf(std::ios::fixed);
+  o.precision(3);
+  o << "slantd: summary: " << s.cycles << " cycles in " << std::setprecision(1) << s.uptime_s
+    << " s, " << s.missed_deadlines << " deadline misses (" << s.late_cycles
+    << " late cycles), worst cycle " << std::setprecision(3) << ms(s.cycle_worst_ns)
+    << " ms; wake-up latency median " << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
+    << " ms, max " << ms(s.wake_max_ns) << " ms\n";
+  o << "slantd: scans: " << s.scans_processed << " processed, " << s.drops.total()
+    << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "
+    << s.drops.no_navigation << " without navigation); scanner restarts " << s.scanner_restarts
+    << "\n";
+  o << "slantd: navigation: " << s.nav_datagrams << " datagrams, " << s.nav_samples
+    << " samples; dropped:";
+  for (std::size_t i = 0; i < s.nav_dropped.size(); ++i) {
+    o << (i ? ", " : " ") << mavlink::to_string(static_cast<mavlink::NavDrop>(i)) << " "
+      << s.nav_dropped[i];
+  }
+  o << "; truncated " << s.nav_truncated << "\n";
+  o << "slantd: output: " << s.out_messages << " messages (" << s.distance_sensor_sent
+    << " DISTANCE_SENSOR), " << s.out_send_errors << " send errors";
+  if (recorder_) {
+    o << "; recording " << recorder_->path() << ": " << s.records_written << " records, "
+      << s.record_drops << " dropped";
+  }
+  o << "\n";
+  return o.str();
+}
+
+}  // namespace slant::daemon

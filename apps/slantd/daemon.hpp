@@ -1,0 +1,194 @@
+#pragma once
+// slantd's loop: a fixed-rate cycle (40 Hz by default) on absolute deadlines.
+// Per cycle: drain the navigation socket, take the scans and events the
+// scanner thread has queued, run each scan through the onboard chain (the
+// same code as slant-replay), publish the results as MAVLink on the output
+// link, update health. After start-up the cycle allocates nothing, never
+// waits for I/O and does bounded work; the recorder, the status printer and
+// the scanner driver run on threads of their own.
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "onboard_chain.hpp"
+#include "outputs.hpp"
+#include "recorder.hpp"
+#include "scanner_link.hpp"
+#include "schedule.hpp"
+#include "slant/mavlink/sender.hpp"
+#include "slant/mavlink/udp.hpp"
+#include "spsc.hpp"
+
+namespace slant::daemon {
+
+// Thrown by the constructor and start(): one line, what and why.
+class StartupError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct DaemonOptions {
+  Config config;
+  std::string record_path;     // "" = config.recording.path
+  double duration_s = 0.0;     // 0 = until SIGINT/SIGTERM
+  bool print_status = true;    // one status line per second on stdout
+  std::string meta_note;       // extra line in the recording's meta ([daemon] note)
+};
+
+// Why scans were not turned into results.
+struct ScanDrops {
+  std::uint64_t damaged = 0;        // rejected by the SCIP parser (bad sums, lengths)
+  std::uint64_t queue_full = 0;     // the loop had not taken the earlier ones
+  std::uint64_t no_navigation = 0;  // processed without a pose: no height, no points
+  std::uint64_t total() const { return damaged + queue_full + no_navigation; }
+};
+
+// Everything the status line and the summary show; a copy, made by the loop.
+struct Status {
+  std::int64_t t_ns = 0;
+  double uptime_s = 0.0;
+  bool height_valid = false;
+  double height_m = 0.0;
+  double height_sigma_m = 0.0;
+  bool nav_ok = false;
+  std::int64_t nav_age_ms = -1;  // -1: none yet
+  mavlink::ScannerState scanner = mavlink::ScannerState::kUnknown;
+  int boxes = 0;
+  mavlink::GateState gate_state = mavlink::GateState::kNone;
+  double gate_n = 0.0, gate_e = 0.0, gate_width_m = 0.0;
+  int gate_hits = 0;
+  std::uint64_t cycles = 0;
+  std::uint64_t missed_deadlines = 0;
+  std::uint64_t late_cycles = 0;
+  std::int64_t cycle_last_ns = 0;
+  std::int64_t cycle_worst_ns = 0;
+  std::int64_t wake_p50_ns = 0, wake_p99_ns = 0, wake_max_ns = 0;
+  std::uint64_t scans_processed = 0;
+  std::uint64_t scans_per_s = 0;  // in the last second
+  ScanDrops drops;
+  std::uint64_t scanner_restarts = 0;
+  std::uint64_t nav_datagrams = 0;
+  std::uint64_t nav_samples = 0;
+  std::array<std::uint64_t, static_cast<std::size_t>(mavlink::NavDrop::kCount)> nav_dropped{};
+  std::uint64_t nav_truncated = 0;  // datagrams longer than the receive buffer
+  std::uint64_t out_messages = 0;
+  std::uint64_t out_send_errors = 0;
+  std::uint64_t distance_sensor_sent = 0;
+  std::uint64_t record_drops = 0;     // records the recorder had no room for
+  std::uint64_t records_written = 0;
+  std::uint64_t log_lines_lost = 0;
+};
+
+class Daemon {
+ public:
+  // Binds the navigation socket, opens the output socket, allocates
+  // everything. Throws StartupError.
+  explicit Daemon(const DaemonOptions& options);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  // The navigation socket's port (for --sim, when port 0 was asked for).
+  std::uint16_t nav_port() const { return nav_socket_.local_port(); }
+  // The scanner link ([scanner] unless --sim changed it). Throws StartupError.
+  void set_scanner(std::unique_ptr<hokuyo::Transport> transport);
+
+  // Runs the loop until `stop` is set or the duration has passed; then stops
+  // the threads and closes the recording. Returns the exit code (0; 1 if the
+  // recording failed).
+  int run(const std::atomic<bool>& stop);
+
+  // Only after run() returned, or from the loop thread.
+  const Status& status() const { return status_; }
+  std::string summary() const;
+  // For the housekeeping thread: a consistent copy of the last status.
+  Status status_copy() const;
+  const DurationStats& wake_latency() const { return wake_; }
+  const DurationStats& cycle_time() const { return cycle_; }
+
+  // Optional check run once a second from the housekeeping thread (e.g. that
+  // the emulator still runs); a non-empty result is printed on stderr.
+  void set_watchdog(std::function<std::string()> check) { watchdog_ = std::move(check); }
+
+ private:
+  struct LogLine {
+    char text[200];
+  };
+  void cycle(std::int64_t now_ns);
+  void drain_nav(std::int64_t budget);
+  void take_events(std::int64_t now_ns);
+  void take_scans(std::int64_t now_ns);
+  void on_scan(const ScanResult& r, std::int64_t t_arrival_ns);
+  void publish_obstacles(std::int64_t now_ns);
+  void publish_boxes_and_gate(std::int64_t now_ns);
+  void publish_health(std::int64_t now_ns);
+  void update_status(std::int64_t now_ns);
+  void send(std::size_t frame_bytes);
+  void statustext(std::uint8_t severity, const char* text);
+  void log(const char* fmt, ...) __attribute__((format(printf, 2, 3)));
+  void record_event(std::int64_t t_ns, const char* text);
+  bool nav_fresh(std::int64_t now_ns, std::int64_t* age_ns) const;
+  void housekeeping();
+  std::string meta_text(bool must, bool& ready) const;
+
+  DaemonOptions options_;
+  Config config_;
+  std::int64_t period_ns_;
+  std::int64_t nav_timeout_ns_;
+  mavlink::UdpSocket nav_socket_;
+  mavlink::UdpSocket out_socket_;
+  sockaddr_storage out_to_{};
+  mavlink::Sender sender_;
+  std::unique_ptr<OnboardChain> chain_;
+  std::unique_ptr<ScannerLink> scanner_;
+  std::unique_ptr<Recorder> recorder_;
+  CycleTimer timer_;
+  FixedRateSchedule schedule_;
+  DurationStats wake_;
+  DurationStats cycle_;
+  HeightRange height_range_;
+  SectorConfig sectors_;
+  GateOutput gate_;
+
+  // Loop state.
+  std::vector<std::uint8_t> datagram_;
+  mavlink::FrameBuffer frame_{};
+  mavlink::ObstacleDistance obstacle_distance_{};
+  std::vector<std::pair<double, int>> box_order_;  // reserved to the box capacity
+  std::int64_t start_ns_ = 0;
+  std::int64_t next_second_ns_ = 0;
+  std::uint64_t cycle_index_ = 0;
+  int scans_this_cycle_ = 0;
+  bool have_pose_ = false;
+  Pose last_pose_;
+  std::int64_t last_pose_ns_ = 0;
+  bool last_nav_ok_ = false;
+  bool nav_ever_ok_ = false;
+  mavlink::ScannerState last_scanner_ = mavlink::ScannerState::kUnknown;
+  std::uint64_t scans_at_last_second_ = 0;
+  std::uint64_t distance_sensor_sent_ = 0;
+  std::uint64_t out_messages_ = 0;
+  std::uint64_t out_send_errors_ = 0;
+  std::uint64_t nav_truncated_ = 0;
+  std::uint64_t record_drops_ = 0;
+  std::uint64_t events_seen_ = 0;
+  std::array<std::uint64_t, hokuyo::kDriverFaultCount> faults_seen_{};
+
+  // Hand-over to the housekeeping thread.
+  Status status_;
+  mutable std::mutex status_mutex_;
+  Status shared_status_;
+  std::atomic<bool> status_fresh_{false};
+  SpscRing<LogLine> log_;
+  std::atomic<std::uint64_t> log_lost_{0};
+  std::atomic<bool> housekeeping_stop_{false};
+  Thread housekeeping_thread_;
+  std::function<std::string()> watchdog_;
+};
+
+}  // namespace slant::daemon

@@ -1,0 +1,111 @@
+#include "recorder.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <cstdio>
+
+#include "schedule.hpp"
+
+namespace slant::daemon {
+
+namespace {
+constexpr std::size_t kRingBytesPerRecord = 1024;
+constexpr std::size_t kMinRingBytes = 256 * 1024;
+constexpr std::int64_t kMetaWaitNs = 3'000'000'000;  // how long to wait for the PP answer
+}  // namespace
+
+Recorder::Recorder(std::string path, std::int64_t fsync_interval_ns, std::size_t queue_records)
+    : path_(std::move(path)),
+      fsync_interval_ns_(fsync_interval_ns),
+      loop_(std::max(kMinRingBytes, queue_records * kRingBytesPerRecord), queue_records),
+      scanner_(std::max(kMinRingBytes, queue_records * kRingBytesPerRecord), queue_records),
+      buffer_(64 * 1024) {}
+
+Recorder::~Recorder() { stop(); }
+
+void Recorder::start(std::function<bool(std::string& meta, bool must)> meta) {
+  meta_ = std::move(meta);
+  stop_.store(false);
+  thread_.start([this] { run(); });
+}
+
+void Recorder::stop() {
+  if (!thread_.running()) return;
+  stop_.store(true);
+  thread_.join();
+}
+
+std::string Recorder::error() const { return error_set_.load() ? error_ : std::string(); }
+
+void Recorder::run() {
+  const std::int64_t started = monotonic_now_ns();
+  std::string meta;
+  bool opened = false;
+  while (true) {
+    const bool stopping = stop_.load();
+    if (!opened && !open_failed_.load()) {
+      const bool must = stopping || monotonic_now_ns() - started > kMetaWaitNs;
+      if (meta_(meta, must)) {
+        slog::WriterOptions options;
+        options.sync_interval_ns = fsync_interval_ns_;
+        const slog::WriteStatus s = writer_.open(path_, meta, options);
+        if (s.ok()) {
+          opened = true;
+        } else {
+          error_ = slog::describe(s, path_);
+          error_set_.store(true);
+          open_failed_.store(true);
+          std::fprintf(stderr, "slantd: recording: %s; not recording\n", error_.c_str());
+        }
+      }
+    }
+    if (opened || open_failed_.load()) drain(stopping);
+    if (opened) {
+      const slog::WriteStatus s = writer_.sync_if_due();
+      if (!s.ok()) counters_.write_errors.fetch_add(1);
+    }
+    if (stopping) break;
+    const timespec pause{0, 20'000'000};  // 50 times a second is plenty for a disk
+    ::nanosleep(&pause, nullptr);
+  }
+  if (opened) {
+    const slog::WriteStatus s = writer_.close();
+    if (!s.ok() && !error_set_.load()) {
+      error_ = slog::describe(s, path_);
+      error_set_.store(true);
+    }
+  }
+}
+
+// Writes queued records oldest first across both queues; without
+// `everything`, at most what was queued when it began (so stop_ is seen).
+bool Recorder::drain(bool everything) {
+  std::size_t budget = everything ? SIZE_MAX : loop_.records() + scanner_.records();
+  while (budget-- > 0) {
+    RecordRing::Header a{}, b{};
+    const bool has_a = loop_.peek(a);
+    const bool has_b = scanner_.peek(b);
+    if (!has_a && !has_b) return true;
+    RecordRing& ring = (has_a && (!has_b || a.t_ns <= b.t_ns)) ? loop_ : scanner_;
+    const RecordRing::Header& h = (&ring == &loop_) ? a : b;
+    if (h.size > buffer_.size()) buffer_.resize(h.size);
+    ring.pop(h, buffer_.data());
+    if (open_failed_.load()) continue;  // not recording: just keep the queues empty
+    const slog::WriteStatus s =
+        writer_.append(static_cast<slog::Channel>(h.channel), h.t_ns, buffer_.data(), h.size);
+    if (s.ok()) {
+      counters_.written.fetch_add(1, std::memory_order_relaxed);
+    } else {
+      if (counters_.write_errors.fetch_add(1) == 0) {
+        error_ = slog::describe(s, path_);
+        error_set_.store(true);
+        std::fprintf(stderr, "slantd: recording: %s (further write errors are only counted)\n",
+                     error_.c_str());
+      }
+    }
+  }
+  return false;
+}
+
+}  // namespace slant::daemon

@@ -1,0 +1,599 @@
+#!/usr/bin/env python3
+"""slantd end to end, with pymavlink as the independent peer on both links.
+
+Run by ctest (tests/CMakeLists.txt, "# --- daemon") with the project venv's python:
+  slantd_peer.py MODE BIN_DIR DIALECT_DIR WORK_DIR
+MODE:
+  height-gate  slant-emulator serves the scanner on a pty and sends its navigation to
+               this script, which re-sends it to slantd with pymavlink; slantd's output
+               is parsed with pymavlink: DISTANCE_SENSOR at ~40 Hz within 0.10 m of the
+               truth, the gate where it stands, OBSTACLE_DISTANCE sectors, HEARTBEAT.
+  nav-loss     as above; the relay stops for 1.5 s: no valid output 200 ms after the
+               last navigation, STATUSTEXT, valid again when navigation comes back.
+  bad-input    slantd --sim; garbage, wrong-source, bad-CRC, NaN and unknown-message
+               datagrams are fired at its navigation port: each counted under its
+               reason, the loop keeps its rate and its height.
+  unplug       slantd --sim --sim-faults unplug@6:1.5: the loop keeps its rate and
+               HEARTBEAT/SLANT_HEALTH, reports the fault, streams again after replug.
+  deadlines    slantd --sim for 20 s: at most 1 % of the deadlines missed.
+BIN_DIR holds slantd and slant-emulator, DIALECT_DIR the generated slant_dialect.py.
+Exit 0 = every check held.
+"""
+import bisect
+import math
+import os
+import re
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+FAILURES = []
+
+
+def check(condition, what):
+    print(("ok:   " if condition else "FAIL: ") + what, flush=True)
+    if not condition:
+        FAILURES.append(what)
+
+
+SCENARIO_COMMON = """
+[sensor]
+range_sigma_m = 0.01
+[mount]
+kappa_deg = 12.0
+[[object]]
+kind = "box"
+center = [0.0, -3.0]
+size = [0.1, 0.1, 6.0]
+[[object]]
+kind = "box"
+center = [0.0, 3.0]
+size = [0.1, 0.1, 6.0]
+[[object]]
+kind = "wire"
+from = [0.0, -3.0, -6.0]
+to = [0.0, 3.0, -6.0]
+radius_m = 0.006
+[gate]
+left = [0.0, -3.0]
+right = [0.0, 3.0]
+"""
+
+# The IMAV 2010 gate, flown with a gentle climb (2.5 m -> 3.5 m over 60 m) so that a
+# height lagging behind or taken at the wrong time would show; navigation without noise,
+# so the truth is the navigation itself (flat ground: height = -z).
+SCENARIO_CLIMB = 'name = "slantd-climb"\nseed = 7\n[flight]\nspeed_mps = 5.0\n' \
+    'waypoints = [[-40.0, 0.0, -2.5], [20.0, 0.0, -3.5]]\n' + SCENARIO_COMMON
+# Level at 3 m: the truth is 3.00 m all the time (for --sim, where we do not see the nav).
+SCENARIO_LEVEL = 'name = "slantd-level"\nseed = 7\n[flight]\nspeed_mps = 5.0\n' \
+    'waypoints = [[-40.0, 0.0, -3.0], [20.0, 0.0, -3.0]]\n' + SCENARIO_COMMON
+
+
+# As deployed (slantd.service grants LimitRTPRIO): the loop and the scanner thread run
+# SCHED_FIFO if this machine allows it; if not, slantd says so on stderr and runs with
+# normal scheduling (then a heavily loaded machine may cost it deadlines).
+REALTIME = "[realtime]\nfifo_priority = 20\n"
+
+
+class Dialect:
+    def __init__(self, directory):
+        sys.path.insert(0, directory)
+        import slant_dialect  # generated at build time from src/mavlink/slant.xml
+        self.m = slant_dialect
+
+
+class Output:
+    """Receives slantd's output link and parses it with pymavlink."""
+
+    def __init__(self, dialect):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.parser = dialect.m.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.messages = []  # (t_recv, msg)
+        self.bad = 0
+        self.lock = threading.Lock()
+        self.stop = False
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self):
+        while not self.stop:
+            try:
+                data = self.sock.recv(65536)
+            except socket.timeout:
+                continue
+            t = time.monotonic()
+            msgs = self.parser.parse_buffer(data) or []
+            with self.lock:
+                for m in msgs:
+                    if m.get_type() == "BAD_DATA":
+                        self.bad += 1
+                    else:
+                        self.messages.append((t, m))
+
+    def of(self, kind, t0=-1e18, t1=1e18):
+        with self.lock:
+            return [(t, m) for t, m in self.messages if m.get_type() == kind and t0 <= t <= t1]
+
+    def close(self):
+        self.stop = True
+        self.thread.join()
+
+
+class Relay:
+    """Takes the emulator's navigation and sends it on to slantd, encoded by pymavlink."""
+
+    def __init__(self, dialect):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.parser = dialect.m.MAVLink(None)
+        self.mav = dialect.m.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.target = None
+        self.enabled = True
+        self.truth_t, self.truth_z, self.truth_n = [], [], []
+        self.sent_t = []
+        self.stop = False
+        self.thread = threading.Thread(target=self.run, daemon=True)
+        self.thread.start()
+
+    def run(self):
+        out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        while not self.stop:
+            try:
+                data = self.sock.recv(65536)
+            except socket.timeout:
+                continue
+            t = time.monotonic()
+            for m in self.parser.parse_buffer(data) or []:
+                kind = m.get_type()
+                if kind == "LOCAL_POSITION_NED":
+                    self.truth_t.append(t)
+                    self.truth_z.append(m.z)
+                    self.truth_n.append(m.x)
+                    frame = self.mav.local_position_ned_encode(m.time_boot_ms, m.x, m.y, m.z,
+                                                               m.vx, m.vy, m.vz)
+                elif kind == "ATTITUDE":
+                    frame = self.mav.attitude_encode(m.time_boot_ms, m.roll, m.pitch, m.yaw,
+                                                     m.rollspeed, m.pitchspeed, m.yawspeed)
+                else:
+                    continue
+                if self.enabled and self.target:
+                    out.sendto(frame.pack(self.mav), self.target)
+                    self.sent_t.append(time.monotonic())
+
+    def truth_height(self, t):
+        """-z of the navigation at time t (linear between the samples); None near a jump
+        (the emulator flies the scenario again from its start) or outside the samples."""
+        i = bisect.bisect_left(self.truth_t, t)
+        if i <= 0 or i >= len(self.truth_t):
+            return None
+        for k in range(max(1, i - 30), min(len(self.truth_t), i + 30)):
+            if abs(self.truth_n[k] - self.truth_n[k - 1]) > 5.0:
+                return None  # within ~0.6 s of the restart of the flight
+        t0, t1 = self.truth_t[i - 1], self.truth_t[i]
+        z0, z1 = self.truth_z[i - 1], self.truth_z[i]
+        return -(z0 + (z1 - z0) * (t - t0) / max(t1 - t0, 1e-9))
+
+    def close(self):
+        self.stop = True
+        self.thread.join()
+
+
+class Proc:
+    """A child process whose stdout/stderr lines are collected with arrival times."""
+
+    def __init__(self, args, name):
+        self.name = name
+        print("run:", " ".join(args), flush=True)
+        self.p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.out, self.err = [], []
+        self.threads = [threading.Thread(target=self.pump, args=(self.p.stdout, self.out), daemon=True),
+                        threading.Thread(target=self.pump, args=(self.p.stderr, self.err), daemon=True)]
+        for t in self.threads:
+            t.start()
+
+    def pump(self, stream, lines):
+        for line in stream:
+            lines.append((time.monotonic(), line.rstrip("\n")))
+            print(f"[{self.name}] {line.rstrip()}", flush=True)
+
+    def wait_for(self, pattern, timeout, stream="both"):
+        deadline = time.monotonic() + timeout
+        rx = re.compile(pattern)
+        while time.monotonic() < deadline:
+            pool = (self.out if stream != "err" else []) + (self.err if stream != "out" else [])
+            for _, line in pool:
+                m = rx.search(line)
+                if m:
+                    return m
+            if self.p.poll() is not None:
+                time.sleep(0.2)
+                pool = self.out + self.err
+                for _, line in pool:
+                    m = rx.search(line)
+                    if m:
+                        return m
+                return None
+            time.sleep(0.02)
+        return None
+
+    def stop(self, sig=signal.SIGTERM, timeout=15):
+        if self.p.poll() is None:
+            self.p.send_signal(sig)
+        try:
+            self.p.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.p.kill()
+            self.p.wait()
+        for t in self.threads:
+            t.join(2)
+        return self.p.returncode
+
+    def text(self):
+        return "\n".join(line for _, line in self.out + self.err)
+
+
+def write(path, text):
+    with open(path, "w") as f:
+        f.write(text)
+    return path
+
+
+def summary_numbers(text):
+    """The numbers of slantd's summary lines."""
+    s = {}
+    m = re.search(r"summary: (\d+) cycles in ([\d.]+) s, (\d+) deadline misses", text)
+    if m:
+        s["cycles"], s["seconds"], s["missed"] = int(m[1]), float(m[2]), int(m[3])
+    m = re.search(r"scans: (\d+) processed, (\d+) dropped \((\d+) damaged, (\d+) queue full, "
+                  r"(\d+) without navigation\)", text)
+    if m:
+        s["processed"], s["dropped"] = int(m[1]), int(m[2])
+    m = re.search(r"navigation: (\d+) datagrams, (\d+) samples; dropped: (.*); truncated (\d+)", text)
+    if m:
+        s["nav_datagrams"] = int(m[1])
+        for name, n in re.findall(r"([a-z ]+?) (\d+)(?:,|$)", m[3]):
+            s["nav " + name.strip()] = int(n)
+    return s
+
+
+def distance_checks(out, t0, t1, truth, label):
+    """DISTANCE_SENSOR between t0 and t1: rate, fields, height against truth(t)."""
+    ds = out.of("DISTANCE_SENSOR", t0, t1)
+    span = t1 - t0
+    rate = len(ds) / span if span > 0 else 0
+    check(36.0 <= rate <= 44.0, f"{label}: DISTANCE_SENSOR at {rate:.1f} Hz over {span:.0f} s "
+          f"({len(ds)} messages), expected ~40 Hz")
+    if not ds:
+        return
+    m0 = ds[0][1]
+    check(all(m.orientation == 25 and m.type == 0 for _, m in ds),
+          f"{label}: every DISTANCE_SENSOR is a laser (type 0) looking down (PITCH_270 = 25)")
+    check(m0.min_distance == 10 and m0.max_distance == 624,
+          f"{label}: range 10..624 cm (30 m * sin 12 deg), got {m0.min_distance}..{m0.max_distance}")
+    covs = sorted({m.covariance for _, m in ds})
+    check(all(1 <= c <= 100 for c in covs), f"{label}: covariance from the estimate's sigma, "
+          f"within 1..100 cm^2 (valid heights have sigma <= 0.10 m): {covs}")
+    check(m0.get_srcSystem() == 1 and m0.get_srcComponent() == 191,
+          f"{label}: sent as 1/191 (onboard computer), got "
+          f"{m0.get_srcSystem()}/{m0.get_srcComponent()}")
+    errors = []
+    for _, m in ds:
+        h = truth(m.time_boot_ms / 1000.0)
+        if h is not None:
+            errors.append(m.current_distance / 100.0 - h)
+    if errors:
+        worst = max(abs(e) for e in errors)
+        check(len(errors) >= 0.8 * len(ds), f"{label}: {len(errors)} of {len(ds)} heights "
+              "have a truth to compare with")
+        check(worst <= 0.10, f"{label}: height within 0.10 m of the truth: median error "
+              f"{statistics.median(errors):+.3f} m, worst {worst:.3f} m over {len(errors)}")
+    else:
+        check(False, f"{label}: no truth for any DISTANCE_SENSOR")
+
+
+def start_relay_setup(args, dialect, faults=None, duration=None):
+    """slant-emulator -> relay (pymavlink) -> slantd --config; returns (emu, slantd, relay, out)."""
+    bin_dir, work = args["bin"], args["work"]
+    scenario = write(os.path.join(work, "climb.toml"), SCENARIO_CLIMB)
+    link = os.path.join(work, "utm")
+    out = Output(dialect)
+    relay = Relay(dialect)
+    emu_args = [os.path.join(bin_dir, "slant-emulator"), scenario, "--pty", link,
+                "--nav-udp", f"127.0.0.1:{relay.port}"]
+    if faults:
+        emu_args += ["--faults", faults]
+    emu = Proc(emu_args, "emulator")
+    deadline = time.monotonic() + 10
+    while not os.path.exists(link) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    check(os.path.exists(link), "slant-emulator made its pseudo-terminal")
+    if not os.path.exists(link):
+        emu.stop()
+        raise SystemExit(1)
+    config = write(os.path.join(work, "slantd.toml"),
+                   f'[scanner]\nserial = "{link}"\n'
+                   f'[links]\nnav_udp = "127.0.0.1:0"\nout_udp = "127.0.0.1:{out.port}"\n'
+                   f'nav_sources = [[1, 1]]\n' + REALTIME)
+    cmd = [os.path.join(bin_dir, "slantd"), "--config", config]
+    if duration:
+        cmd += ["--duration", str(duration)]
+    slantd = Proc(cmd, "slantd")
+    m = slantd.wait_for(r"navigation on \S+ \(port (\d+)\)", 10)
+    check(m is not None, "slantd says which navigation port it listens on")
+    if m:
+        relay.target = ("127.0.0.1", int(m[1]))
+    return emu, slantd, relay, out
+
+
+def start_sim(args, dialect, extra, duration, config_text=REALTIME):
+    bin_dir, work = args["bin"], args["work"]
+    scenario = write(os.path.join(work, "level.toml"), SCENARIO_LEVEL)
+    out = Output(dialect)
+    cmd = [os.path.join(bin_dir, "slantd"), "--sim", scenario, "--duration", str(duration),
+           "--out-udp", f"127.0.0.1:{out.port}"] + extra
+    if config_text:
+        cmd += ["--config", write(os.path.join(work, "sim.toml"), config_text)]
+    slantd = Proc(cmd, "slantd")
+    m = slantd.wait_for(r"navigation to 127\.0\.0\.1:(\d+)", 15)
+    check(m is not None, "slantd --sim names the navigation port the emulator sends to")
+    return slantd, out, (int(m[1]) if m else None)
+
+
+def mode_height_gate(args, dialect):
+    emu, slantd, relay, out = start_relay_setup(args, dialect)
+    t_start = time.monotonic()
+    time.sleep(13.0)  # the flight passes the gate 8 s after it starts
+    rc = slantd.stop()
+    emu.stop()
+    out.close()
+    relay.close()
+    check(rc == 0, f"slantd stopped by SIGTERM exits 0 (got {rc})")
+    text = slantd.text()
+    check("summary:" in text, "slantd printed its summary on SIGTERM")
+    distance_checks(out, t_start + 4.0, t_start + 12.0, relay.truth_height, "relayed nav")
+
+    gates = out.of("SLANT_GATE")
+    check(len(gates) > 0, f"SLANT_GATE received ({len(gates)} messages)")
+    if gates:
+        g = gates[-1][1]
+        check(abs(g.center_n) < 0.25 and abs(g.center_e) < 0.25,
+              f"gate centre ({g.center_n:.2f}, {g.center_e:.2f}) within 0.25 m of the truth (0, 0)")
+        check(abs(g.width - 6.0) < 0.25, f"gate width {g.width:.2f} m, truth 6.00 m")
+        pillars = sorted([(g.left_e, g.left_n), (g.right_e, g.right_n)])
+        check(abs(pillars[0][0] + 3) < 0.25 and abs(pillars[1][0] - 3) < 0.25 and
+              abs(pillars[0][1]) < 0.25 and abs(pillars[1][1]) < 0.25,
+              f"pillars at {pillars} within 0.25 m of (e, n) = (-3, 0) and (3, 0)")
+        check(abs(abs(g.normal_n) - 1.0) < 0.05, f"passage direction ({g.normal_n:.2f}, "
+              f"{g.normal_e:.2f}) along north, the direction of flight")
+        states = {m.state for _, m in gates}
+        check(2 in states and 3 in states, f"gate track went CONFIRMED (2) and PASSED (3): {states}")
+        first = gates[0][0] - t_start
+        check(first < 8.5, f"gate first reported {first:.1f} s into the flight (passed at ~8 s)")
+
+    ods = out.of("OBSTACLE_DISTANCE", t_start + 2, t_start + 12)
+    check(len(ods) > 200, f"OBSTACLE_DISTANCE while flying ({len(ods)} messages)")
+    # When the aircraft is 5 m before the gate, the pillars stand 5.83 m away at +-31 deg
+    # (sectors 6 and 66 of 5 deg, clockwise from the nose).
+    t_at = next((t for t, n in zip(relay.truth_t, relay.truth_n) if -5.0 <= n < -4.0), None)
+    check(t_at is not None, "the flight came within 5 m of the gate")
+    if ods and t_at is not None:
+        od = min(ods, key=lambda tm: abs(tm[0] - t_at))[1]
+        right = min(od.distances[5:8])
+        left = min(od.distances[65:68])
+        check(540 <= right <= 630 and 540 <= left <= 630, f"pillars right/left at {right}/{left} cm"
+              " 5 m before the gate (truth 583 cm less the box's half width)")
+        check(od.distances[36] == 65535, "sector behind (180 deg) is unknown (UINT16_MAX)")
+        check(od.distances[0] == od.max_distance + 1, "straight ahead: no obstacle (max + 1)")
+        check(od.increment == 5 and od.frame == 12, "5 deg sectors in MAV_FRAME_BODY_FRD")
+
+    hbs = out.of("HEARTBEAT", t_start + 2, t_start + 12)
+    check(8 <= len(hbs) <= 11, f"HEARTBEAT at 1 Hz: {len(hbs)} in 10 s")
+    if hbs:
+        hb = hbs[-1][1]
+        check(hb.type == 18 and hb.autopilot == 8 and hb.system_status == 4,
+              f"HEARTBEAT as an active onboard controller (type {hb.type}, autopilot "
+              f"{hb.autopilot}, state {hb.system_status})")
+    health = out.of("SLANT_HEALTH", t_start + 3, t_start + 12)
+    check(len(health) >= 7, f"SLANT_HEALTH about once a second ({len(health)} in 9 s)")
+    if health:
+        h = health[-1][1]
+        check(h.flags & 7 == 7, f"health: height valid, navigation ok, scanner ok (flags {h.flags})")
+        check(h.scanner_state == 3, "health: scanner streaming")
+        check(h.nav_age < 100, f"health: navigation {h.nav_age} ms old")
+    check(out.bad == 0, f"pymavlink found no bad data on the output link ({out.bad})")
+
+
+def mode_nav_loss(args, dialect):
+    emu, slantd, relay, out = start_relay_setup(args, dialect)
+    t_start = time.monotonic()
+    time.sleep(4.0)
+    relay.enabled = False
+    time.sleep(0.05)
+    t_last = relay.sent_t[-1] if relay.sent_t else time.monotonic()
+    time.sleep(1.5)
+    t_resume = time.monotonic()
+    relay.enabled = True
+    time.sleep(3.0)
+    rc = slantd.stop()
+    emu.stop()
+    out.close()
+    relay.close()
+    check(rc == 0, f"slantd exits 0 (got {rc})")
+
+    ds_before = out.of("DISTANCE_SENSOR", t_start + 2, t_last)
+    check(len(ds_before) > 50, f"valid heights before the loss ({len(ds_before)})")
+    after = out.of("DISTANCE_SENSOR", t_last, t_resume)
+    last_valid = max((t for t, _ in after), default=t_last)
+    check(last_valid - t_last <= 0.25, f"last valid DISTANCE_SENSOR {1000 * (last_valid - t_last):.0f}"
+          " ms after the last navigation (limit 200 ms + one 25 ms cycle + 25 ms slack)")
+    for kind in ("OBSTACLE_DISTANCE", "SLANT_GATE", "SLANT_OBSTACLE_BOX"):
+        late = [t for t, _ in out.of(kind, t_last + 0.25, t_resume)]
+        check(not late, f"no {kind} while navigation is stale ({len(late)})")
+    stale = [m for t, m in out.of("SLANT_HEALTH", t_last + 0.3, t_resume)]
+    check(len(stale) >= 1 and all(not (m.flags & 2) and m.nav_age > 200 for m in stale),
+          f"SLANT_HEALTH says navigation stale during the loss ({[(m.flags, m.nav_age) for m in stale]})")
+    texts = [m.text for _, m in out.of("STATUSTEXT")]
+    check(any("navigation lost" in t for t in texts), f"STATUSTEXT on the loss: {texts}")
+    check(any("navigation back" in t for t in texts), "STATUSTEXT when navigation is back")
+    back = out.of("DISTANCE_SENSOR", t_resume, t_resume + 3)
+    first_back = back[0][0] - t_resume if back else None
+    check(first_back is not None and first_back <= 0.5,
+          f"valid again {first_back if first_back is None else round(first_back * 1000)} ms after "
+          "navigation returned (limit 500 ms)")
+    distance_checks(out, t_resume + 1.0, t_resume + 2.9, relay.truth_height, "after the loss")
+
+
+def mode_bad_input(args, dialect):
+    slantd, out, nav_port = start_sim(args, dialect, ["--quiet"], 12)
+    if nav_port is None:
+        slantd.stop()
+        return
+    t_start = time.monotonic()
+    time.sleep(3.0)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    target = ("127.0.0.1", nav_port)
+    m = dialect.m
+    stranger = m.MAVLink(None, srcSystem=99, srcComponent=1)
+    autopilot = m.MAVLink(None, srcSystem=1, srcComponent=1)
+    sent = {"not mavlink": 0, "wrong source": 0, "bad crc": 0, "bad value": 0,
+            "unknown message": 0}
+    t_inject0 = time.monotonic()
+    for i in range(300):
+        kind = i % 6
+        if kind in (0, 1):
+            sock.sendto(b"hello, not MAVLink %d\n" % i, target)  # no 0xFD / 0xFE byte in it
+            sent["not mavlink"] += 1
+        elif kind == 2:
+            sock.sendto(stranger.attitude_encode(1000 + i, 0.0, 0.0, 0.0, 0, 0, 0).pack(stranger),
+                        target)
+            sent["wrong source"] += 1
+        elif kind == 3:
+            frame = bytearray(autopilot.attitude_encode(1000 + i, 0.0, 0.0, 0.0, 0, 0, 0)
+                              .pack(autopilot))
+            frame[-1] ^= 0x55  # checksum broken
+            sock.sendto(bytes(frame), target)
+            sent["bad crc"] += 1
+        elif kind == 4:
+            sock.sendto(autopilot.attitude_encode(1000 + i, float("nan"), 0.0, 0.0, 0, 0, 0)
+                        .pack(autopilot), target)
+            sent["bad value"] += 1
+        else:
+            # A v2 frame of message id 50000, which no dialect defines.
+            sock.sendto(bytes([0xFD, 2, 0, 0, i & 0xFF, 1, 1, 0x50, 0xC3, 0x00, 7, 7, 0x12, 0x34]),
+                        target)
+            sent["unknown message"] += 1
+        time.sleep(0.01)
+    t_inject1 = time.monotonic()
+    time.sleep(0.5)
+    rc = slantd.wait_for(r"summary:", 20)
+    rc = slantd.stop()
+    out.close()
+    check(rc == 0, f"slantd exits 0 after --duration (got {rc})")
+    s = summary_numbers(slantd.text())
+    for reason, n in sent.items():
+        got = s.get("nav " + reason)
+        check(got == n, f"{n} '{reason}' datagrams sent, slantd counted {got}")
+    check(s.get("nav truncated frame") == 0 and s.get("nav signature") == 0,
+          "nothing counted under a reason that was not sent")
+    check(s.get("missed", 999) <= max(1, 0.01 * s.get("cycles", 0)),
+          f"deadlines missed: {s.get('missed')} of {s.get('cycles')} cycles (<= 1 %)")
+    ds = out.of("DISTANCE_SENSOR", t_inject0, t_inject1)
+    distance_checks(out, t_inject0, t_inject1, lambda t: 3.0, "under bad datagrams")
+    check(len(ds) > 0, "heights kept coming while the bad datagrams came")
+
+
+def mode_unplug(args, dialect):
+    # The emulator's clock starts with it, about when slantd starts.
+    slantd, out, _ = start_sim(args, dialect, ["--sim-faults", "unplug@6:1.5"], 14)
+    t_start = time.monotonic()
+    slantd.wait_for(r"summary:", 25)
+    rc = slantd.stop()
+    out.close()
+    check(rc == 0, f"slantd exits 0 (got {rc})")
+    text = slantd.text()
+    ds = [t for t, _ in out.of("DISTANCE_SENSOR")]
+    gaps = [(b - a, a) for a, b in zip(ds, ds[1:])]
+    longest, at = max(gaps) if gaps else (0, 0)
+    check(1.2 <= longest <= 4.5, f"heights stop while unplugged: longest gap {longest:.2f} s "
+          f"(unplugged 1.5 s, then reopen and start-up)")
+    after = [t for t in ds if t > at + longest]
+    check(len(after) > 80, f"heights come back after the replug ({len(after)} DISTANCE_SENSOR)")
+    texts = [m.text for _, m in out.of("STATUSTEXT")]
+    check(any("scanner unplugged" in t for t in texts), f"STATUSTEXT names the fault: {texts}")
+    check(sum("scanner streaming" in t for t in texts) >= 2,
+          "STATUSTEXT says the scanner streams, at the start and again after the replug")
+    hb = [t for t, _ in out.of("HEARTBEAT")]
+    hb_gap = max((b - a for a, b in zip(hb, hb[1:])), default=99)
+    check(len(hb) >= 11 and hb_gap <= 1.5, f"HEARTBEAT went on through the fault ({len(hb)}, "
+          f"longest gap {hb_gap:.2f} s)")
+    during = [m for t, m in out.of("SLANT_HEALTH", at + 0.3, at + longest - 0.1)]
+    check(len(during) >= 1 and all(m.scanner_state != 3 and not (m.flags & 4) for m in during),
+          f"SLANT_HEALTH reports the scanner down during the gap "
+          f"({[(m.scanner_state, m.flags) for m in during]})")
+    # The loop's rate while the scanner was away: cycles per status line.
+    cycles = [(t, int(m[1])) for t, line in slantd.out
+              if (m := re.search(r"cycles (\d+) missed", line))]
+    window = [(t, c) for t, c in cycles if at - 1 <= t <= at + longest + 1]
+    if len(window) >= 2:
+        rate = (window[-1][1] - window[0][1]) / (window[-1][0] - window[0][0])
+        check(37 <= rate <= 43, f"loop at {rate:.1f} cycles/s across the fault")
+    else:
+        check(False, "status lines during the fault")
+    s = summary_numbers(text)
+    check(s.get("missed", 999) <= max(1, 0.01 * s.get("cycles", 0)),
+          f"deadlines missed: {s.get('missed')} of {s.get('cycles')} cycles (<= 1 %)")
+
+
+def mode_deadlines(args, dialect):
+    slantd, out, _ = start_sim(args, dialect, ["--quiet"], 20)
+    slantd.wait_for(r"summary:", 40)
+    rc = slantd.stop()
+    out.close()
+    check(rc == 0, f"slantd exits 0 (got {rc})")
+    s = summary_numbers(slantd.text())
+    cycles, missed = s.get("cycles", 0), s.get("missed", 10 ** 9)
+    check(790 <= cycles + missed <= 802, f"{cycles} cycles + {missed} skipped deadlines = "
+          "the 800 slots of 20 s at 40 Hz")
+    check(missed <= 0.01 * 800, f"{missed} deadlines missed in 20 s (<= 1 % = 8)")
+    m = re.search(r"wake-up latency median ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms", slantd.text())
+    check(m is not None, "the summary gives the wake-up latency")
+    if m:
+        print(f"measured: wake-up latency median {m[1]} ms, p99 {m[2]} ms, max {m[3]} ms; "
+              f"{missed} missed of {cycles + missed}")
+
+
+def main():
+    if len(sys.argv) != 5:
+        print(__doc__)
+        return 2
+    mode, bin_dir, dialect_dir, work = sys.argv[1:]
+    os.makedirs(work, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=work, prefix=f"{mode}-") as tmp:
+        args = {"bin": bin_dir, "work": tmp}
+        dialect = Dialect(dialect_dir)
+        modes = {"height-gate": mode_height_gate, "nav-loss": mode_nav_loss,
+                 "bad-input": mode_bad_input, "unplug": mode_unplug, "deadlines": mode_deadlines}
+        if mode not in modes:
+            print(__doc__)
+            return 2
+        modes[mode](args, dialect)
+    if FAILURES:
+        print(f"{len(FAILURES)} check(s) failed")
+        return 1
+    print("all checks held")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
