@@ -112,8 +112,10 @@ PillarCore pillar_core(const Box& box, double pillar_width_m) {
     ke1 = std::max(ke1, c.key_e);
   }
   core.center_ne = Eigen::Vector2d(sn, se) / core.hits;
+  // Each hit lies on a face: half a width behind it along its own view
+  // (the mean of the hits' unit views, so views from the side count less).
   const Eigen::Vector2d view(vn, ve);
-  if (view.norm() > 1e-6) core.center_ne += 0.5 * pillar_width_m * view.normalized();
+  core.center_ne += 0.5 * pillar_width_m * view / core.hits;
   core.footprint_m = std::max(kn1 - kn0 + 1, ke1 - ke0 + 1) * Box::kColumnM;
   core.scans = tallest->scans;
   core.ok = true;

@@ -211,7 +211,7 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     source = HeightSource::kScan;
   }
   const FilteredHeight& f = height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma);
-  const double claimed = std::max(f.sigma_m, rise_sigma);
+  const double claimed = std::hypot(f.sigma_m, rise_sigma);  // the rise's error is common to the scans the filter averaged
   if (f.valid && claimed <= config_.height_filter.max_sigma_m) {
     e.status = HeightStatus::kValid;
     e.source = source;
