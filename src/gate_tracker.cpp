@@ -156,6 +156,7 @@ const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane
       passed_center_ = gate_.center_ned;
     }
   }
+  if (gate_.reported()) last_reported_ = gate_;
   return gate_;
 }
 

@@ -32,9 +32,30 @@ const char* to_string(GateMethod m) {
   return "?";
 }
 
-ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
+namespace {
+ReportedGate from_tracked(const TrackedGate& t) {
   ReportedGate g;
-  if (method == GateMethod::kPaper) {
+  g.found = t.reported();
+  g.left_ned = t.left_ned;
+  g.right_ned = t.right_ned;
+  g.center_ned = t.center_ned;
+  g.normal_ne = t.normal_ne;
+  g.width_m = t.width_m;
+  g.hits = t.confidence;
+  g.candidates = t.candidates;
+  return g;
+}
+}  // namespace
+
+ReportedGate Pipeline::flight_gate() const {
+  if (config_.gate_method == GateMethod::kPaper) return reported_gate(result_, GateMethod::kPaper);
+  return from_tracked(tracker_.last_reported());
+}
+
+ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
+  if (method == GateMethod::kTracker) return from_tracked(r.tracked);
+  ReportedGate g;
+  {
     g.found = r.gate.found;
     g.left_ned = r.gate.best.left_ned;
     g.right_ned = r.gate.best.right_ned;
@@ -43,15 +64,6 @@ ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
     g.width_m = r.gate.width_m;
     g.hits = r.gate.best.hits;
     g.candidates = r.gate.candidates;
-  } else {
-    g.found = r.tracked.reported();
-    g.left_ned = r.tracked.left_ned;
-    g.right_ned = r.tracked.right_ned;
-    g.center_ned = r.tracked.center_ned;
-    g.normal_ne = r.tracked.normal_ne;
-    g.width_m = r.tracked.width_m;
-    g.hits = r.tracked.confidence;
-    g.candidates = r.tracked.candidates;
   }
   return g;
 }

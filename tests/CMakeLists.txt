@@ -29,6 +29,13 @@ set_tests_properties(slant-mount:kappa_for_3.1m PROPERTIES PASS_REGULAR_EXPRESSI
 add_test(NAME slant-mount:height_for_kappa_12 COMMAND slant-mount --kappa 12 --max-range 30)
 set_tests_properties(slant-mount:height_for_kappa_12 PROPERTIES PASS_REGULAR_EXPRESSION "max_height_m = 6\\.24\n")
 add_test(NAME slant-mount:bad_usage_exits_2 COMMAND sh -c "$<TARGET_FILE:slant-mount> --kappa 12 --max-height 3; test $? -eq 2")
+# slant-replay end to end over a simulated recording, and bad input (tests/test_replay.py).
+foreach(case csv_columns_rows_and_heights final_json ply_vertex_count_matches candidates_and_summary
+        damaged_recording_goes_on_and_says_where truncated_recording_keeps_every_intact_record
+        recording_that_starts_mid_scan bad_configuration_and_usage)
+  add_test(NAME replay:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_replay.py Replay.test_${case})
+  set_tests_properties(replay:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 120)
+endforeach()
 # --- end core
 
 # --- scip (drivers/hokuyo)

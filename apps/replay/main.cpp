@@ -76,7 +76,7 @@ bool write_final(const std::string& path, const slant::OnboardChain& chain, slan
     std::fprintf(f, ", \"hits\": %d}", b.hits);
   }
   std::fprintf(f, "%s],\n  \"gate\": ", boxes.size() ? "\n  " : "");
-  const slant::ReportedGate g = slant::reported_gate(chain.pipeline().result(), method);
+  const slant::ReportedGate g = chain.pipeline().flight_gate();
   if (g.found) {
     std::fprintf(f, "{\"left\": ");
     write_vec(f, g.left_ned);
@@ -98,13 +98,16 @@ bool write_final(const std::string& path, const slant::OnboardChain& chain, slan
 
 int main(int argc, char** argv) {
   CLI::App app{"slant-replay: runs the onboard parsers and pipeline over a .slog recording"};
-  std::string log_path, config_path, csv_path, final_path, ply_path;
+  std::string log_path, config_path, csv_path, final_path, ply_path, candidates_path;
   bool realtime = false;
   app.add_option("log", log_path, "recording (.slog)")->required();
   app.add_option("--config", config_path, "configuration file (TOML); the recording's [mount] is used unless it sets one");
   app.add_option("--csv", csv_path, "one row per processed scan");
   app.add_option("--final", final_path, "state at the end (JSON)");
   app.add_option("--ply", ply_path, "classified point cloud (PLY)");
+  app.add_option("--candidates", candidates_path,
+                 "the paper scorer's gate candidates of every scan, best first (CSV: t_s,scan,rank,left_id,right_id,hits,"
+                 "left_n,left_e,right_n,right_e)");
   app.add_flag("--realtime", realtime, "replay at the recorded pace");
   if (const auto rc = slant::parse_command_line(app, argc, argv)) return *rc;
 
@@ -145,7 +148,16 @@ int main(int argc, char** argv) {
     }
     std::fprintf(csv, "t_s,scan,height_m,height_valid,ground_points,obstacle_points,boxes,gate_found,gate_n,gate_e,"
                       "gate_width_m,gate_hits,height_status,gate_candidates,gate_left_n,gate_left_e,gate_right_n,"
-                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d,height_source,height_sigma_m,tracker_state\n");
+                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d,height_source,height_sigma_m,tracker_state,gate_method\n");
+  }
+  std::FILE* candidates = nullptr;
+  if (!candidates_path.empty()) {
+    candidates = std::fopen(candidates_path.c_str(), "wb");
+    if (!candidates) {
+      std::fprintf(stderr, "slant-replay: %s: cannot create the candidates file\n", candidates_path.c_str());
+      return 1;
+    }
+    std::fprintf(candidates, "t_s,scan,rank,left_id,right_id,hits,left_n,left_e,right_n,right_e\n");
   }
   PlyWriter ply;
   if (!ply_path.empty() && !ply.open(ply_path)) {
@@ -186,8 +198,16 @@ int main(int argc, char** argv) {
           } else {
             std::fprintf(csv, ",,,");
           }
-          std::fprintf(csv, ",%s,%.4f,%s\n", slant::to_string(r.height.source), r.height.sigma_m,
-                       slant::to_string(r.tracked.state));
+          std::fprintf(csv, ",%s,%.4f,%s,%s\n", slant::to_string(r.height.source), r.height.sigma_m,
+                       slant::to_string(r.tracked.state), slant::to_string(config.pipeline.gate_method));
+        }
+        if (candidates) {
+          for (int k = 0; k < r.gate.n_listed; ++k) {
+            const slant::GateCandidate& c = r.gate.listed[static_cast<std::size_t>(k)];
+            std::fprintf(candidates, "%.6f,%" PRId64 ",%d,%u,%u,%d,%.4f,%.4f,%.4f,%.4f\n", t_s, r.scan_index - 1, k,
+                         c.left_id, c.right_id, c.hits, c.left_ned.x(), c.left_ned.y(), c.right_ned.x(),
+                         c.right_ned.y());
+          }
         }
         ply.add(r);
       },
@@ -230,6 +250,7 @@ int main(int argc, char** argv) {
 
   bool ok = true;
   if (csv && std::fclose(csv) != 0) ok = false;
+  if (candidates && std::fclose(candidates) != 0) ok = false;
   if (!ply.close()) ok = false;
   if (!final_path.empty() && !write_final(final_path, chain, config.pipeline.gate_method)) ok = false;
 

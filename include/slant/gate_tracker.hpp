@@ -61,6 +61,8 @@ class GateTracker {
   const TrackedGate& update(const BoxMerger& boxes, const GroundPlane& ground, const Eigen::Vector3d& aircraft_ned,
                             const Eigen::Vector2d& approach_ne, std::int64_t scan, std::int64_t t_ns);
   const TrackedGate& gate() const { return gate_; }
+  // The last gate reported (confirmed or passed), kept after the search moved on.
+  const TrackedGate& last_reported() const { return last_reported_; }
 
  private:
   // Noise in the scan line's height breaks a pillar into boxes stacked on
@@ -79,7 +81,7 @@ class GateTracker {
   GateTrackerConfig config_;
   std::array<Pillar, kMaxPillars> pillars_{};
   TrackedGate gate_;
-  TrackedGate candidate_;
+  TrackedGate last_reported_;
   std::int64_t passed_at_ns_ = 0;
   bool have_passed_ = false;
   Eigen::Vector3d passed_center_ = Eigen::Vector3d::Zero();

@@ -98,6 +98,9 @@ class Pipeline {
 
   const ScanResult& result() const { return result_; }
   const BoxMerger& boxes() const { return boxes_; }
+  // The gate of the flight so far: the paper's current best pair, or the
+  // tracker's last reported gate (also once passed and no longer reported).
+  ReportedGate flight_gate() const;
   const PipelineConfig& config() const { return config_; }
 
  private:
