@@ -53,3 +53,24 @@ if(SLANT_BUILD_TESTS)
   include(Catch)
   add_subdirectory(tests)
 endif()
+
+# --- install: the library as a CMake package (owner: daemon) -----------------
+# `find_package(slant)` then gives slant::core. Components: Development (library,
+# headers, package files) and Daemon (slantd, its configuration, the systemd unit;
+# apps/slantd). A plain `cmake --install` installs everything.
+include(CMakePackageConfigHelpers)
+set_target_properties(slant_core PROPERTIES EXPORT_NAME core)
+install(TARGETS slant_core EXPORT slantTargets
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT Development
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT Development)
+install(DIRECTORY include/slant DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT Development
+        FILES_MATCHING PATTERN "*.hpp" PATTERN "config_file.hpp" EXCLUDE)
+install(EXPORT slantTargets NAMESPACE slant:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/slant
+        COMPONENT Development)
+configure_package_config_file(cmake/slantConfig.cmake.in ${PROJECT_BINARY_DIR}/slantConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/slant)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/slantConfigVersion.cmake
+                                 VERSION ${PROJECT_VERSION} COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/slantConfig.cmake ${PROJECT_BINARY_DIR}/slantConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/slant COMPONENT Development)
+# --- end install

@@ -7,7 +7,7 @@ JOBS      ?= $(shell nproc)
 
 APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev catch2 libcli11-dev libtomlplusplus-dev zlib1g-dev \
-  libbenchmark-dev python3 python3-venv
+  libbenchmark-dev python3 python3-venv rt-tests
 
 .PHONY: deps build test demo clean cross-deps cross-test cross-test-aarch64 cross-test-armhf \
   bench fuzz fuzz-deps sanitize sanitize-thread

@@ -123,4 +123,9 @@ foreach(mode height-gate nav-loss bad-input unplug deadlines)
                    ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
   set_tests_properties(slantd_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
 endforeach()
+# make install into a temporary prefix; a consumer project finds slant::core there.
+add_test(NAME slantd_install_find_package
+         COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_install.py
+                 ${PROJECT_BINARY_DIR} ${CMAKE_COMMAND} ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
+set_tests_properties(slantd_install_find_package PROPERTIES TIMEOUT 300)
 # --- end daemon

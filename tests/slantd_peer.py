@@ -78,6 +78,13 @@ SCENARIO_LEVEL = 'name = "slantd-level"\nseed = 7\n[flight]\nspeed_mps = 5.0\n' 
 # SCHED_FIFO if this machine allows it; if not, slantd says so on stderr and runs with
 # normal scheduling (then a heavily loaded machine may cost it deadlines).
 REALTIME = "[realtime]\nfifo_priority = 20\n"
+# Deadlines the loop may miss in a test run. On an idle machine slantd misses none (see
+# apps/slantd/README.md); a shared, loaded 2-core CI machine stalls even SCHED_FIFO
+# threads for 30-90 ms now and then (cyclictest shows the same stalls there), each
+# costing one to three 25 ms deadlines. What the daemon itself costs is checked apart:
+# the CPU time of its worst cycle.
+MAX_MISSED_FRACTION = 0.02
+MAX_CYCLE_CPU_MS = 10.0  # 40 % of the period, the worst cycle incl. catching up on queued scans
 
 
 class Dialect:
@@ -255,6 +262,9 @@ def summary_numbers(text):
     m = re.search(r"summary: (\d+) cycles in ([\d.]+) s, (\d+) deadline misses", text)
     if m:
         s["cycles"], s["seconds"], s["missed"] = int(m[1]), float(m[2]), int(m[3])
+    m = re.search(r"worst cycle ([\d.]+) ms \(CPU: worst ([\d.]+) ms, mean ([\d.]+) ms\)", text)
+    if m:
+        s["worst_ms"], s["cpu_worst_ms"], s["cpu_mean_ms"] = float(m[1]), float(m[2]), float(m[3])
     m = re.search(r"scans: (\d+) processed, (\d+) dropped \((\d+) damaged, (\d+) queue full, "
                   r"(\d+) without navigation\)", text)
     if m:
@@ -265,6 +275,16 @@ def summary_numbers(text):
         for name, n in re.findall(r"([a-z ]+?) (\d+)(?:,|$)", m[3]):
             s["nav " + name.strip()] = int(n)
     return s
+
+
+def deadline_checks(s, label):
+    cycles, missed = s.get("cycles", 0), s.get("missed", 10 ** 9)
+    slots = cycles + missed
+    check(missed <= max(1, MAX_MISSED_FRACTION * slots),
+          f"{label}: {missed} of {slots} deadlines missed (<= {100 * MAX_MISSED_FRACTION:.0f} %)")
+    cpu = s.get("cpu_worst_ms", 1e9)
+    check(cpu <= MAX_CYCLE_CPU_MS, f"{label}: worst cycle {cpu:.2f} ms of CPU (mean "
+          f"{s.get('cpu_mean_ms', 0):.3f} ms) <= {MAX_CYCLE_CPU_MS:.0f} ms")
 
 
 def distance_checks(out, t0, t1, truth, label):
@@ -379,7 +399,7 @@ def mode_height_gate(args, dialect):
         states = {m.state for _, m in gates}
         check(2 in states and 3 in states, f"gate track went CONFIRMED (2) and PASSED (3): {states}")
         first = gates[0][0] - t_start
-        check(first < 8.5, f"gate first reported {first:.1f} s into the flight (passed at ~8 s)")
+        check(first < 8.5, f"gate first reported {first:.1f} s after slantd started (passed at ~8 s)")
 
     ods = out.of("OBSTACLE_DISTANCE", t_start + 2, t_start + 12)
     check(len(ods) > 200, f"OBSTACLE_DISTANCE while flying ({len(ods)} messages)")
@@ -506,8 +526,7 @@ def mode_bad_input(args, dialect):
         check(got == n, f"{n} '{reason}' datagrams sent, slantd counted {got}")
     check(s.get("nav truncated frame") == 0 and s.get("nav signature") == 0,
           "nothing counted under a reason that was not sent")
-    check(s.get("missed", 999) <= max(1, 0.01 * s.get("cycles", 0)),
-          f"deadlines missed: {s.get('missed')} of {s.get('cycles')} cycles (<= 1 %)")
+    deadline_checks(s, "under bad datagrams")
     ds = out.of("DISTANCE_SENSOR", t_inject0, t_inject1)
     distance_checks(out, t_inject0, t_inject1, lambda t: 3.0, "under bad datagrams")
     check(len(ds) > 0, "heights kept coming while the bad datagrams came")
@@ -550,9 +569,7 @@ def mode_unplug(args, dialect):
         check(37 <= rate <= 43, f"loop at {rate:.1f} cycles/s across the fault")
     else:
         check(False, "status lines during the fault")
-    s = summary_numbers(text)
-    check(s.get("missed", 999) <= max(1, 0.01 * s.get("cycles", 0)),
-          f"deadlines missed: {s.get('missed')} of {s.get('cycles')} cycles (<= 1 %)")
+    deadline_checks(summary_numbers(text), "through the fault")
 
 
 def mode_deadlines(args, dialect):
@@ -565,12 +582,12 @@ def mode_deadlines(args, dialect):
     cycles, missed = s.get("cycles", 0), s.get("missed", 10 ** 9)
     check(790 <= cycles + missed <= 802, f"{cycles} cycles + {missed} skipped deadlines = "
           "the 800 slots of 20 s at 40 Hz")
-    check(missed <= 0.01 * 800, f"{missed} deadlines missed in 20 s (<= 1 % = 8)")
+    deadline_checks(s, "20 s at 40 Hz")
     m = re.search(r"wake-up latency median ([\d.]+) ms, p99 ([\d.]+) ms, max ([\d.]+) ms", slantd.text())
     check(m is not None, "the summary gives the wake-up latency")
     if m:
         print(f"measured: wake-up latency median {m[1]} ms, p99 {m[2]} ms, max {m[3]} ms; "
-              f"{missed} missed of {cycles + missed}")
+              f"{missed} missed of {cycles + missed}; worst cycle CPU {s.get('cpu_worst_ms')} ms")
 
 
 def main():

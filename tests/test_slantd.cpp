@@ -104,9 +104,17 @@ TEST_CASE("duration stats: quantiles to the microsecond, exact maximum") {
   CHECK(d.max_ns() == 100'000);
   CHECK(d.last_ns() == 100'000);
   CHECK(d.mean_ns() == Approx(50'500.0));
-  d.add(35 * kMs);  // beyond the histogram: the maximum answers the top quantile
-  CHECK(d.quantile_ns(1.0) == 35 * kMs);
-  CHECK(d.max_ns() == 35 * kMs);
+  CHECK(d.quantile_ns(0.0) == 2'000);  // the first sample, 1 us, is in the bin [1, 2) us
+  // Beyond 20 ms, millisecond bins; the quantile never exceeds the maximum.
+  for (int k = 0; k < 100; ++k) d.add(35'400'000);
+  CHECK(d.quantile_ns(0.9) == 35'400'000);
+  CHECK(d.max_ns() == 35'400'000);
+  d.add(80'200'000);
+  CHECK(d.quantile_ns(0.99) == 36'000'000);  // the upper edge of the 35..36 ms bin
+  CHECK(d.quantile_ns(1.0) == 80'200'000);
+  d.add(5'000'000'000);  // past the last bin: counted, and the maximum is exact
+  CHECK(d.count() == 202);
+  CHECK(d.quantile_ns(1.0) == 5'000'000'000);
 }
 
 TEST_CASE("cycle timer: wakes at the absolute deadline, not before") {

@@ -20,8 +20,21 @@ slant_warnings(slantd)
 # after apps/, so the dependency is named, not tested with if(TARGET)).
 add_dependencies(slantd slant-emulator)
 
-# make install: the daemon, its default configuration and a systemd unit.
-configure_file(slantd.service.in ${CMAKE_CURRENT_BINARY_DIR}/slantd.service @ONLY)
-install(TARGETS slantd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(FILES slantd.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/slant)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/slantd.service DESTINATION lib/systemd/system)
+# make install: the daemon, its default configuration and a systemd unit. The
+# unit names the paths of the prefix installed to (also `cmake --install --prefix`),
+# so it is written at install time.
+install(TARGETS slantd RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT Daemon)
+install(FILES slantd.toml DESTINATION ${CMAKE_INSTALL_SYSCONFDIR}/slant COMPONENT Daemon)
+install(CODE "
+  set(_prefix \"\${CMAKE_INSTALL_PREFIX}\")
+  set(CMAKE_INSTALL_FULL_BINDIR \"\${_prefix}/${CMAKE_INSTALL_BINDIR}\")
+  if(_prefix STREQUAL \"/usr\")
+    set(CMAKE_INSTALL_FULL_SYSCONFDIR \"/etc\")
+  else()
+    set(CMAKE_INSTALL_FULL_SYSCONFDIR \"\${_prefix}/${CMAKE_INSTALL_SYSCONFDIR}\")
+  endif()
+  set(_unit \"\$ENV{DESTDIR}\${_prefix}/lib/systemd/system/slantd.service\")
+  message(STATUS \"Installing: \${_unit}\")
+  configure_file(\"${CMAKE_CURRENT_SOURCE_DIR}/slantd.service.in\" \"\${_unit}\" @ONLY)
+  list(APPEND CMAKE_INSTALL_MANIFEST_FILES \"\${_unit}\")
+" COMPONENT Daemon)

@@ -24,7 +24,6 @@ constexpr int kNavDatagramsPerWake = 64;  // bound on the work one wake-up may d
 constexpr int kBoxesPerOutput = 32;       // nearest boxes sent per box output
 constexpr double kBoxOutputHz = 5.0;
 constexpr std::uint8_t kSeverityError = 3;
-constexpr std::uint8_t kSeverityWarning = 4;
 constexpr std::uint8_t kMavStateCritical = 5;
 
 std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
@@ -196,9 +195,11 @@ int Daemon::run(const std::atomic<bool>& stop) {
     }
     if (stop.load(std::memory_order_relaxed)) break;
     wake_.add(now - deadline);
+    const std::int64_t cpu0 = thread_cpu_ns();
     cycle(now);
     const std::int64_t end = monotonic_now_ns();
     cycle_.add(end - now);
+    cycle_cpu_.add(thread_cpu_ns() - cpu0);
     const std::int64_t missed = schedule_.finish_cycle(end);
     if (missed > 0) {
       log("cycle %" PRIu64 " overran: %.2f ms of work after a %.2f ms late wake-up; %" PRId64
@@ -247,13 +248,6 @@ void Daemon::cycle(std::int64_t now_ns) {
       statustext(kSeverityError, "slant: navigation lost, outputs invalid");
     }
     last_nav_ok_ = nav_ok;
-  }
-  const mavlink::ScannerState scanner = scanner_->state(now_ns, period_ns_);
-  if (scanner != last_scanner_) {
-    if (scanner == mavlink::ScannerState::kStalled) {
-      statustext(kSeverityWarning, "slant: scanner stalled");
-    }
-    last_scanner_ = scanner;
   }
 
   if (nav_ok) publish_obstacles(now_ns);
@@ -446,6 +440,8 @@ void Daemon::update_status(std::int64_t now_ns) {
   s.late_cycles = schedule_.late_cycles();
   s.cycle_last_ns = cycle_.last_ns();
   s.cycle_worst_ns = cycle_.max_ns();
+  s.cycle_cpu_worst_ns = cycle_cpu_.max_ns();
+  s.cycle_cpu_mean_ns = static_cast<std::int64_t>(cycle_cpu_.mean_ns());
   s.wake_p50_ns = wake_.quantile_ns(0.5);
   s.wake_p99_ns = wake_.quantile_ns(0.99);
   s.wake_max_ns = wake_.max_ns();
@@ -580,7 +576,8 @@ std::string Daemon::summary() const {
   o << "slantd: summary: " << s.cycles << " cycles in " << std::setprecision(1) << s.uptime_s
     << " s, " << s.missed_deadlines << " deadline misses (" << s.late_cycles
     << " late cycles), worst cycle " << std::setprecision(3) << ms(s.cycle_worst_ns)
-    << " ms; wake-up latency median " << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
+    << " ms (CPU: worst " << ms(s.cycle_cpu_worst_ns) << " ms, mean " << ms(s.cycle_cpu_mean_ns)
+    << " ms); wake-up latency median " << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
     << " ms, max " << ms(s.wake_max_ns) << " ms\n";
   o << "slantd: scans: " << s.scans_processed << " processed, " << s.drops.total()
     << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "

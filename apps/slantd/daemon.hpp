@@ -66,7 +66,9 @@ struct Status {
   std::uint64_t missed_deadlines = 0;
   std::uint64_t late_cycles = 0;
   std::int64_t cycle_last_ns = 0;
-  std::int64_t cycle_worst_ns = 0;
+  std::int64_t cycle_worst_ns = 0;      // wall time from wake-up to the end of the work
+  std::int64_t cycle_cpu_worst_ns = 0;  // CPU time the work took (preemption left out)
+  std::int64_t cycle_cpu_mean_ns = 0;
   std::int64_t wake_p50_ns = 0, wake_p99_ns = 0, wake_max_ns = 0;
   std::uint64_t scans_processed = 0;
   std::uint64_t scans_per_s = 0;  // in the last second
@@ -151,6 +153,7 @@ class Daemon {
   FixedRateSchedule schedule_;
   DurationStats wake_;
   DurationStats cycle_;
+  DurationStats cycle_cpu_;
   HeightRange height_range_;
   SectorConfig sectors_;
   GateOutput gate_;
@@ -169,7 +172,6 @@ class Daemon {
   std::int64_t last_pose_ns_ = 0;
   bool last_nav_ok_ = false;
   bool nav_ever_ok_ = false;
-  mavlink::ScannerState last_scanner_ = mavlink::ScannerState::kUnknown;
   std::uint64_t scans_at_last_second_ = 0;
   std::uint64_t distance_sensor_sent_ = 0;
   std::uint64_t out_messages_ = 0;

@@ -16,9 +16,15 @@ std::int64_t DurationStats::quantile_ns(double q) const {
   // The rank of the q-quantile among count_ sorted samples (1-based).
   const auto rank = static_cast<std::uint64_t>(q * static_cast<double>(count_ - 1)) + 1;
   std::uint64_t seen = 0;
-  for (int i = 0; i < kBins; ++i) {
-    seen += bins_[static_cast<std::size_t>(i)];
-    if (seen >= rank) return (i + 1) * kBinNs;
+  for (std::size_t i = 0; i < bins_.size(); ++i) {
+    seen += bins_[i];
+    if (seen < rank) continue;
+    const auto bin = static_cast<std::int64_t>(i);
+    if (bin == kFineBins + kCoarseBins) return max_ns_;  // overflow: only the maximum is known
+    const std::int64_t edge = bin < kFineBins
+                                  ? (bin + 1) * kFineBinNs
+                                  : kFineLimitNs + (bin - kFineBins + 1) * kCoarseBinNs;
+    return edge < max_ns_ ? edge : max_ns_;
   }
   return max_ns_;
 }
@@ -26,6 +32,12 @@ std::int64_t DurationStats::quantile_ns(double q) const {
 std::int64_t monotonic_now_ns() {
   timespec ts{};
   ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+std::int64_t thread_cpu_ns() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 

@@ -57,16 +57,22 @@ class FixedRateSchedule {
 };
 
 // Distribution of durations (wake-up latency, cycle time) in a fixed
-// histogram: 1 µs bins up to 20 ms, one overflow bin, exact maximum.
+// histogram: 1 µs bins up to 20 ms, 1 ms bins up to 1 s, one overflow bin,
+// exact maximum.
 class DurationStats {
  public:
-  static constexpr int kBins = 20000;
-  static constexpr std::int64_t kBinNs = 1000;
+  static constexpr int kFineBins = 20000;
+  static constexpr std::int64_t kFineBinNs = 1000;
+  static constexpr int kCoarseBins = 980;
+  static constexpr std::int64_t kCoarseBinNs = 1'000'000;
+  static constexpr std::int64_t kFineLimitNs = kFineBins * kFineBinNs;
 
   void add(std::int64_t ns) {
     if (ns < 0) ns = 0;
-    const std::int64_t bin = ns / kBinNs;
-    ++bins_[static_cast<std::size_t>(bin < kBins ? bin : kBins)];
+    std::int64_t bin = ns < kFineLimitNs ? ns / kFineBinNs
+                                         : kFineBins + (ns - kFineLimitNs) / kCoarseBinNs;
+    if (bin > kFineBins + kCoarseBins) bin = kFineBins + kCoarseBins;
+    ++bins_[static_cast<std::size_t>(bin)];
     ++count_;
     last_ns_ = ns;
     if (ns > max_ns_) max_ns_ = ns;
@@ -75,14 +81,15 @@ class DurationStats {
   std::uint64_t count() const { return count_; }
   std::int64_t last_ns() const { return last_ns_; }
   std::int64_t max_ns() const { return max_ns_; }
-  double mean_ns() const { return count_ ? static_cast<double>(sum_ns_) / static_cast<double>(count_) : 0.0; }
-  // Upper edge of the bin holding quantile q (0..1); the maximum beyond the
-  // last bin. 0 when empty.
+  double mean_ns() const {
+    return count_ ? static_cast<double>(sum_ns_) / static_cast<double>(count_) : 0.0;
+  }
+  // Upper edge of the bin holding quantile q (0..1), at most the maximum;
+  // 0 when empty.
   std::int64_t quantile_ns(double q) const;
-  void reset() { *this = DurationStats{}; }
 
  private:
-  std::array<std::uint32_t, kBins + 1> bins_{};
+  std::array<std::uint32_t, kFineBins + kCoarseBins + 1> bins_{};
   std::uint64_t count_ = 0;
   std::int64_t last_ns_ = 0;
   std::int64_t max_ns_ = 0;
@@ -109,5 +116,7 @@ class CycleTimer {
 };
 
 std::int64_t monotonic_now_ns();
+// CPU time of the calling thread [ns] (what a cycle cost, preemption left out).
+std::int64_t thread_cpu_ns();
 
 }  // namespace slant::daemon

@@ -1,0 +1,142 @@
+#!/usr/bin/env python3
+"""`make install` into a temporary prefix, then a consumer project uses it.
+
+Run by ctest (tests/CMakeLists.txt, "# --- daemon"):
+  slantd_install.py BUILD_DIR CMAKE WORK_DIR
+Installs the Development and Daemon components of BUILD_DIR (the library with its
+CMake package, slantd, its configuration, the systemd unit) into WORK_DIR/prefix-*,
+checks what landed there, runs the installed slantd on the installed configuration,
+and builds and runs a tiny project that does find_package(slant) and links slant::core.
+Exit 0 = every check held.
+"""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+FAILURES = []
+
+
+def check(condition, what):
+    print(("ok:   " if condition else "FAIL: ") + what, flush=True)
+    if not condition:
+        FAILURES.append(what)
+
+
+def run(args, **kw):
+    print("run:", " ".join(args), flush=True)
+    p = subprocess.run(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, **kw)
+    if p.returncode != 0:
+        print(p.stdout)
+    return p
+
+
+CONSUMER_CMAKE = """cmake_minimum_required(VERSION 3.16)
+project(slant_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+find_package(slant 0.1 REQUIRED)
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE slant::core)
+"""
+
+CONSUMER_MAIN = """#include <cstdio>
+#include <memory>
+
+#include "slant/mount.hpp"
+#include "slant/pipeline.hpp"
+
+int main() {
+  // Known answer of the mount geometry (cli.md's slant-mount example).
+  std::printf("max_height_m = %.2f\\n", slant::max_height_for_kappa(12.0 * slant::kDegToRad, 30.0));
+  // The whole method links: an empty scan without navigation gives no height.
+  auto pipeline = std::make_unique<slant::Pipeline>();
+  slant::NavBuffer nav;
+  auto scan = std::make_unique<slant::Scan>();
+  const slant::ScanResult& r = pipeline->process(*scan, nav);
+  std::printf("height_valid = %d (%s)\\n", r.height.valid() ? 1 : 0, slant::to_string(r.height.status));
+  return 0;
+}
+"""
+
+
+def main():
+    if len(sys.argv) != 4:
+        print(__doc__)
+        return 2
+    build, cmake, work = sys.argv[1:]
+    os.makedirs(work, exist_ok=True)
+    tmp = tempfile.mkdtemp(dir=work, prefix="install-")
+    try:
+        prefix = os.path.join(tmp, "prefix")
+        for component in ("Development", "Daemon"):
+            p = run([cmake, "--install", build, "--prefix", prefix, "--component", component])
+            check(p.returncode == 0, f"cmake --install --component {component} into {prefix}")
+
+        installed = set()
+        for root, _, files in os.walk(prefix):
+            installed.update(os.path.relpath(os.path.join(root, f), prefix) for f in files)
+        # The library directory is lib/ or lib/<multiarch>/ (GNUInstallDirs).
+        libdir = next((os.path.dirname(f) for f in installed if f.endswith("libslant_core.a")), "lib")
+        for rel in ("bin/slantd", "etc/slant/slantd.toml", "lib/systemd/system/slantd.service",
+                    f"{libdir}/libslant_core.a", f"{libdir}/cmake/slant/slantConfig.cmake",
+                    f"{libdir}/cmake/slant/slantConfigVersion.cmake",
+                    f"{libdir}/cmake/slant/slantTargets.cmake",
+                    "include/slant/pipeline.hpp", "include/slant/scan.hpp"):
+            check(rel in installed, f"installed {rel}")
+        check(not os.path.exists(os.path.join(prefix, "include/slant/config_file.hpp")),
+              "config_file.hpp (slant::config is not part of the package) is not installed")
+
+        unit_path = os.path.join(prefix, "lib/systemd/system/slantd.service")
+        unit = open(unit_path).read() if os.path.exists(unit_path) else ""
+        check(f"ExecStart={prefix}/bin/slantd --config {prefix}/etc/slant/slantd.toml" in unit,
+              "the unit starts the installed slantd with the installed configuration")
+        check(re.search(r"^Restart=on-failure$", unit, re.M) is not None,
+              "the unit restarts the daemon if it dies (Restart=on-failure)")
+        check("@" not in unit, "no unexpanded @VARIABLE@ left in the unit")
+        check(re.search(r"^WantedBy=multi-user.target$", unit, re.M) is not None,
+              "the unit can be enabled (WantedBy=multi-user.target)")
+
+        slantd = os.path.join(prefix, "bin/slantd")
+        if os.path.exists(slantd):
+            p = run([slantd, "--config", os.path.join(prefix, "etc/slant/slantd.toml"),
+                     "--print-config"])
+            check(p.returncode == 0, "the installed slantd reads the installed configuration")
+            check("serial = '/dev/ttyACM0'" in p.stdout and "fifo_priority = 50" in p.stdout,
+                  "the effective configuration is the installed one (serial, fifo_priority)")
+
+        src = os.path.join(tmp, "consumer")
+        os.makedirs(src)
+        with open(os.path.join(src, "CMakeLists.txt"), "w") as f:
+            f.write(CONSUMER_CMAKE)
+        with open(os.path.join(src, "main.cpp"), "w") as f:
+            f.write(CONSUMER_MAIN)
+        out = os.path.join(src, "build")
+        gen = ["-G", "Ninja"] if shutil.which("ninja") else []
+        p = run([cmake, "-S", src, "-B", out, *gen, f"-DCMAKE_PREFIX_PATH={prefix}",
+                 "-DCMAKE_BUILD_TYPE=Release"])
+        check(p.returncode == 0, "a consumer project configures with find_package(slant 0.1)")
+        p = run([cmake, "--build", out, "-j2"])
+        check(p.returncode == 0, "the consumer builds and links slant::core")
+        exe = os.path.join(out, "consumer")
+        if os.path.exists(exe):
+            p = run([exe])
+            print(p.stdout)
+            check(p.returncode == 0 and "max_height_m = 6.24" in p.stdout,
+                  "the consumer computes the mount geometry (6.24 m at kappa 12 deg, 30 m)")
+            check("height_valid = 0 (no navigation)" in p.stdout or "height_valid = 0" in p.stdout,
+                  "the consumer ran the pipeline (no height without navigation)")
+        else:
+            check(False, "consumer executable built")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    if FAILURES:
+        print(f"{len(FAILURES)} check(s) failed")
+        return 1
+    print("all checks held")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
