@@ -2,3 +2,4 @@
 add_subdirectory(sim)
 add_subdirectory(mount)
 add_subdirectory(emulator)
+add_subdirectory(calibrate)

@@ -1,0 +1,117 @@
+// slant-calibrate: the mount (kappa, scan-plane roll, lever arm z) from a
+// recording over flat ground, printed as a TOML [mount] table (cli.md).
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include "slant/calibrate/mount_estimator.hpp"
+#include "slant/calibrate/recording_rays.hpp"
+#include "slant/calibrate/report.hpp"
+#include "slant/cli_parse.hpp"
+#include "slant/config_file.hpp"
+#include "slant/slog/reader.hpp"
+
+namespace {
+
+constexpr int kMaxProblemLines = 20;
+
+bool mount_is_default(const slant::Config& c) {
+  const slant::Config d;
+  const slant::Mount &m = c.pipeline.mount, &dm = d.pipeline.mount;
+  return m.kappa_rad == dm.kappa_rad && m.roll_rad == dm.roll_rad && m.lever_arm_body == dm.lever_arm_body &&
+         m.upside_down == dm.upside_down;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace slant::calibrate;
+  CLI::App app{
+      "slant-calibrate: estimates the scanner's mount (kappa, the scan plane's roll about the centre ray,\n"
+      "and the lever arm's vertical offset where the flight shows it) from a recording over flat ground,\n"
+      "with the navigation's altitude and attitude as the reference. Prints a TOML [mount] table."};
+  std::string log_path, config_path;
+  std::string ground = "auto";
+  bool no_lever = false;
+  CollectOptions sel;
+  EstimatorOptions opt;
+  double max_angle_deg = 60.0, max_sigma_deg = 0.25;
+  app.add_option("log", log_path, "recording (.slog) over flat ground")->required();
+  app.add_option("--config", config_path,
+                 "configuration file (TOML); its [mount] is the configured mount, else the recording's");
+  app.add_option("--ground", ground,
+                 "ground model: level, sloped, or auto (sloped where the flight tells the slopes from the mount)")
+      ->check(CLI::IsMember({"level", "sloped", "auto"}))
+      ->capture_default_str();
+  app.add_flag("--no-lever", no_lever, "do not estimate the lever arm's z");
+  app.add_option("--step-stride", sel.step_stride, "use every n-th step")->check(CLI::Range(1, 64))->capture_default_str();
+  app.add_option("--max-angle", max_angle_deg, "use steps within this scan angle of the front [deg]")
+      ->check(CLI::Range(1.0, 135.0))
+      ->capture_default_str();
+  app.add_option("--block-scans", opt.scans_per_block, "consecutive scans taken as one independent block")
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  app.add_option("--max-sigma-deg", max_sigma_deg, "an angle less certain than this is not observable [deg]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-sigma-m", opt.max_lever_sigma_m, "a lever z less certain than this is not observable [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  if (const auto rc = slant::parse_command_line(app, argc, argv)) return *rc;
+  sel.max_scan_angle_rad = max_angle_deg * slant::kDegToRad;
+  opt.max_angle_sigma_rad = max_sigma_deg * slant::kDegToRad;
+  opt.estimate_lever_z = !no_lever;
+  opt.ground = ground == "level" ? GroundModel::kLevel : ground == "sloped" ? GroundModel::kSloped : GroundModel::kAuto;
+
+  slant::slog::Reader reader;
+  const slant::slog::OpenStatus opened = reader.open(log_path);
+  if (!opened.ok) {
+    std::fprintf(stderr, "slant-calibrate: %s\n", opened.message.c_str());
+    return 1;
+  }
+  // The configured mount: the recording's meta unless the file sets [mount]
+  // (the rule of slant-replay).
+  slant::Config config;
+  std::string mount_source = "the recording's meta [mount]";
+  try {
+    slant::apply_recording_meta(reader.meta(), log_path, config.pipeline.mount);
+    if (!config_path.empty()) {
+      const slant::Config file = slant::load_config(config_path);
+      const slant::Mount recorded = config.pipeline.mount;
+      config = file;
+      if (mount_is_default(file)) {
+        config.pipeline.mount = recorded;
+        mount_source = "the recording's meta [mount] (" + config_path + " sets none)";
+      } else {
+        mount_source = config_path;
+      }
+    }
+  } catch (const slant::ConfigError& e) {
+    std::fprintf(stderr, "slant-calibrate: %s\n", e.what());
+    return 1;
+  }
+
+  int problems = 0;
+  const RayCollection rays = collect_ground_rays(reader, config, sel, [&](const std::string& line) {
+    if (++problems <= kMaxProblemLines) std::fprintf(stderr, "slant-calibrate: %s: %s\n", log_path.c_str(), line.c_str());
+  });
+  if (problems > kMaxProblemLines)
+    std::fprintf(stderr, "slant-calibrate: %s: %d more problems not shown\n", log_path.c_str(),
+                 problems - kMaxProblemLines);
+
+  const EstimateResult est = estimate_mount(rays.rays, config.pipeline.mount, opt);
+  if (!est.ok) {
+    std::fprintf(stderr, "slant-calibrate: %s: nothing to calibrate from: %s\n", log_path.c_str(), est.message.c_str());
+    return 1;
+  }
+  ReportInput in;
+  in.log_name = log_path;
+  in.mount_source = mount_source;
+  in.estimate = &est;
+  in.counters = &rays.counters;
+  in.configured = &config;
+  in.options = &opt;
+  const std::string text = format_report(in);
+  std::fwrite(text.data(), 1, text.size(), stdout);
+  return std::fflush(stdout) == 0 ? 0 : 1;
+}
