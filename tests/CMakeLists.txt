@@ -116,6 +116,15 @@ slant_test(test_slantd LIBS slant_daemon)
 # End to end with pymavlink as the peer: slantd + slant-emulator on a real pty and
 # real loopback sockets. RUN_SERIAL: they measure timing and should not load each other.
 add_dependencies(test_slantd slantd slant-emulator slant_mavlink_python)
+# The loop in-process against the emulator (8 s of real time): built like slant_test,
+# but run alone, as it counts the loop thread's allocations and its timing.
+add_executable(test_slantd_loop test_slantd_loop.cpp $<TARGET_OBJECTS:slant_test_main>)
+target_link_libraries(test_slantd_loop PRIVATE Catch2::Catch2 slant_daemon slant::emulator slant::sim)
+target_compile_definitions(test_slantd_loop PRIVATE SLANT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+slant_warnings(test_slantd_loop)
+set_target_properties(test_slantd_loop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
+catch_discover_tests(test_slantd_loop TEST_PREFIX "test_slantd_loop:"
+                     PROPERTIES RUN_SERIAL TRUE TIMEOUT 60)
 foreach(mode height-gate nav-loss bad-input unplug deadlines)
   add_test(NAME slantd_${mode}
            COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_peer.py ${mode}
@@ -129,3 +138,13 @@ add_test(NAME slantd_install_find_package
                  ${PROJECT_BINARY_DIR} ${CMAKE_COMMAND} ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
 set_tests_properties(slantd_install_find_package PROPERTIES TIMEOUT 300)
 # --- end daemon
+
+# --- calibrate
+# The mount estimator on synthetic flights (known answers), and slant-calibrate
+# end to end on slant-sim recordings of the calib-* scenarios.
+slant_test(test_calibrate LIBS slant::calibrate)
+if(TARGET slant-sim)
+  slant_test(test_calibrate_cli LIBS slant::config slant::slog)
+  add_dependencies(test_calibrate_cli slant-sim slant-calibrate)
+endif()
+# --- end calibrate

@@ -32,3 +32,58 @@ awk -F, '
   }' "$out/truth.csv" "$out/result.csv"
 echo
 echo "outputs in $out/: flight.slog truth.csv result.csv final.json points.ply"
+
+# The same flight live: slantd --sim runs the real daemon (40 Hz loop, driver,
+# MAVLink links) against slant-emulator on a pseudo-terminal, records every link,
+# and prints one status line a second. The height track and the gate are then read
+# back from what slantd sent on its output link (DISTANCE_SENSOR, SLANT_GATE).
+seconds="${DEMO_SECONDS:-14}"
+echo
+echo "== slantd --sim $scenario --duration $seconds (live, real time)"
+"$bin/slantd" --sim "$scenario" --duration "$seconds" --record "$out/slantd.slog" \
+  --out-udp 127.0.0.1:14550
+echo
+echo "== what slantd sent: height (DISTANCE_SENSOR) every 0.5 s and the gate (SLANT_GATE)"
+python="${PYTHON:-.venv/bin/python}"
+"$python" - "$out/slantd.slog" "$build/mavlink-py" <<'PY'
+import struct, sys
+path, dialect_dir = sys.argv[1], sys.argv[2]
+sys.path.insert(0, dialect_dir)
+try:
+    import slant_dialect as dialect       # the project dialect: knows SLANT_GATE
+except ImportError:
+    from pymavlink.dialects.v20 import common as dialect
+data = open(path, "rb").read()
+meta_len = struct.unpack_from("<I", data, 12)[0]
+pos = 16 + meta_len + 4
+parser = dialect.MAVLink(None)
+t0, last, gate, first_gate = None, -1.0, None, None
+states = {0: "none", 1: "tentative", 2: "confirmed", 3: "passed"}
+print("%7s %10s  %s" % ("t [s]", "height", "gate"))
+while pos + 24 <= len(data) and data[pos:pos + 4] == b"REC1":
+    channel = data[pos + 4]
+    t_ns, n = struct.unpack_from("<qI", data, pos + 8)
+    payload = data[pos + 20:pos + 20 + n]
+    pos += 24 + n
+    t0 = t_ns if t0 is None else t0
+    if channel != 4:
+        continue
+    for m in parser.parse_buffer(payload) or []:
+        t = (t_ns - t0) / 1e9
+        if m.get_type() == "SLANT_GATE":
+            gate = m
+            if first_gate is None and m.state >= 2:
+                first_gate = (t, m)
+        elif m.get_type() == "DISTANCE_SENSOR" and t - last >= 0.5:
+            last = t
+            g = "-" if gate is None else "%s: centre (%.2f, %.2f) width %.2f m, %d hits" % (
+                states.get(gate.state, "?"), gate.center_n, gate.center_e, gate.width, gate.hits)
+            print("%7.2f %8.2f m  %s" % (t, m.current_distance / 100.0, g))
+if first_gate:
+    t, m = first_gate
+    print("gate confirmed at t=%.2f s: centre (%.2f, %.2f), width %.2f m (truth: (0, 0), 6 m)"
+          % (t, m.center_n, m.center_e, m.width))
+else:
+    print("no gate confirmed")
+PY
+echo "slantd recording: $out/slantd.slog (slant-replay $out/slantd.slog replays it)"

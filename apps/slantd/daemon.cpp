@@ -209,9 +209,10 @@ int Daemon::run(const std::atomic<bool>& stop) {
     if (duration_ns > 0 && end - start_ns_ >= duration_ns) break;
   }
 
+  if (cycle_hook_) cycle_hook_(kLoopEnded);
   scanner_->stop();
   const std::int64_t end_ns = monotonic_now_ns();
-  take_events(end_ns);
+  take_events();
   update_status(end_ns);
   record_event(end_ns, "slantd: stopped");
   housekeeping_stop_.store(true);
@@ -231,10 +232,11 @@ int Daemon::run(const std::atomic<bool>& stop) {
 
 void Daemon::cycle(std::int64_t now_ns) {
   ++cycle_index_;
+  if (cycle_hook_) cycle_hook_(cycle_index_);
   scans_this_cycle_ = 0;
   drain_nav(kNavDatagramsPerWake);
-  take_events(now_ns);
-  take_scans(now_ns);
+  take_events();
+  take_scans();
 
   const bool nav_ok = nav_fresh(now_ns, nullptr);
   if (nav_ok != last_nav_ok_) {
@@ -275,14 +277,13 @@ void Daemon::drain_nav(std::int64_t budget) {
   }
 }
 
-void Daemon::take_events(std::int64_t now_ns) {
+void Daemon::take_events() {
   if (!scanner_) return;
   SpscRing<hokuyo::DriverEvent>& events = scanner_->events();
   for (std::size_t n = 0; n < ScannerLink::kEventQueue; ++n) {
     const hokuyo::DriverEvent* e = events.front();
     if (!e) break;
-    ++events_seen_;
-    record_event(e->t_ns ? e->t_ns : now_ns, e->text);
+    ++events_seen_;  // (the scanner thread recorded it)
     switch (e->kind) {
       case hokuyo::DriverEvent::Kind::kFault: {
         ++faults_seen_[static_cast<std::size_t>(e->fault)];
@@ -302,8 +303,7 @@ void Daemon::take_events(std::int64_t now_ns) {
   }
 }
 
-void Daemon::take_scans(std::int64_t now_ns) {
-  (void)now_ns;
+void Daemon::take_scans() {
   SpscRing<TimedScan>& scans = scanner_->scans();
   for (std::size_t n = 0; n < ScannerLink::kScanQueue; ++n) {
     const TimedScan* s = scans.front();
@@ -322,11 +322,16 @@ void Daemon::on_scan(const ScanResult& r, std::int64_t t_arrival_ns) {
     have_pose_ = true;
     gate_.update(r, config_.pipeline.gate_method);
   }
+  ++height_status_[std::min(static_cast<std::size_t>(r.height.status), height_status_.size() - 1)];
   // Height only from fresh navigation, never a stale one dressed as valid.
-  if (r.height.valid() && nav_fresh(monotonic_now_ns(), nullptr)) {
-    const mavlink::DistanceSensor m = distance_sensor_message(r.height, r.t_ns, height_range_);
-    send(sender_.encode_distance_sensor(frame_.data(), frame_.size(), m));
-    ++distance_sensor_sent_;
+  if (r.height.valid()) {
+    if (nav_fresh(monotonic_now_ns(), nullptr)) {
+      const mavlink::DistanceSensor m = distance_sensor_message(r.height, r.t_ns, height_range_);
+      send(sender_.encode_distance_sensor(frame_.data(), frame_.size(), m));
+      ++distance_sensor_sent_;
+    } else {
+      ++heights_withheld_;
+    }
   }
 }
 
@@ -367,9 +372,11 @@ void Daemon::publish_boxes_and_gate(std::int64_t now_ns) {
         box_message(b, now_ns, static_cast<std::uint16_t>(n), flags);
     send(sender_.encode_obstacle_box(frame_.data(), frame_.size(), m));
   }
-  if (gate_.has_gate()) {
+  // A gate while there is one, and once "none" when it is gone.
+  if (gate_.has_gate() || gate_reported_) {
     const mavlink::Gate g = gate_.message(boxes);
     send(sender_.encode_gate(frame_.data(), frame_.size(), g));
+    gate_reported_ = gate_.has_gate();
   }
   sender_.set_protocol(proto);
 }
@@ -461,6 +468,8 @@ void Daemon::update_status(std::int64_t now_ns) {
   s.out_messages = out_messages_;
   s.out_send_errors = out_send_errors_;
   s.distance_sensor_sent = distance_sensor_sent_;
+  s.height_status = height_status_;
+  s.heights_withheld = heights_withheld_;
   s.record_drops = record_drops_ + sc.record_drops.load(std::memory_order_relaxed);
   s.records_written = recorder_ ? recorder_->counters().written.load() : 0;
   s.log_lines_lost = log_lost_.load(std::memory_order_relaxed);
@@ -583,6 +592,12 @@ std::string Daemon::summary() const {
     << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "
     << s.drops.no_navigation << " without navigation); scanner restarts " << s.scanner_restarts
     << "\n";
+  o << "slantd: heights: " << s.height_status[0] << " valid";
+  for (std::size_t i = 1; i < s.height_status.size(); ++i) {
+    if (s.height_status[i] == 0) continue;
+    o << ", " << s.height_status[i] << " " << to_string(static_cast<HeightStatus>(i));
+  }
+  o << "; " << s.heights_withheld << " valid ones withheld (navigation stale)\n";
   o << "slantd: navigation: " << s.nav_datagrams << " datagrams, " << s.nav_samples
     << " samples; dropped:";
   for (std::size_t i = 0; i < s.nav_dropped.size(); ++i) {

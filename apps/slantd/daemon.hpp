@@ -81,6 +81,9 @@ struct Status {
   std::uint64_t out_messages = 0;
   std::uint64_t out_send_errors = 0;
   std::uint64_t distance_sensor_sent = 0;
+  static constexpr std::size_t kHeightStatuses = 8;
+  std::array<std::uint64_t, kHeightStatuses> height_status{};  // per processed scan, by HeightStatus
+  std::uint64_t heights_withheld = 0;  // valid, but navigation went stale before sending
   std::uint64_t record_drops = 0;     // records the recorder had no room for
   std::uint64_t records_written = 0;
   std::uint64_t log_lines_lost = 0;
@@ -116,6 +119,11 @@ class Daemon {
   // Optional check run once a second from the housekeeping thread (e.g. that
   // the emulator still runs); a non-empty result is printed on stderr.
   void set_watchdog(std::function<std::string()> check) { watchdog_ = std::move(check); }
+  // Optional hook on the loop thread: called at the start of every cycle with
+  // its number (1, 2, ...), and with kLoopEnded when the loop has ended (for
+  // tests and instrumentation; it must not block).
+  static constexpr std::uint64_t kLoopEnded = ~std::uint64_t{0};
+  void set_cycle_hook(std::function<void(std::uint64_t cycle)> hook) { cycle_hook_ = std::move(hook); }
 
  private:
   struct LogLine {
@@ -123,8 +131,8 @@ class Daemon {
   };
   void cycle(std::int64_t now_ns);
   void drain_nav(std::int64_t budget);
-  void take_events(std::int64_t now_ns);
-  void take_scans(std::int64_t now_ns);
+  void take_events();
+  void take_scans();
   void on_scan(const ScanResult& r, std::int64_t t_arrival_ns);
   void publish_obstacles(std::int64_t now_ns);
   void publish_boxes_and_gate(std::int64_t now_ns);
@@ -174,6 +182,9 @@ class Daemon {
   bool nav_ever_ok_ = false;
   std::uint64_t scans_at_last_second_ = 0;
   std::uint64_t distance_sensor_sent_ = 0;
+  std::array<std::uint64_t, Status::kHeightStatuses> height_status_{};
+  std::uint64_t heights_withheld_ = 0;
+  bool gate_reported_ = false;  // a SLANT_GATE with a gate went out since the last "none"
   std::uint64_t out_messages_ = 0;
   std::uint64_t out_send_errors_ = 0;
   std::uint64_t nav_truncated_ = 0;
@@ -191,6 +202,7 @@ class Daemon {
   std::atomic<bool> housekeeping_stop_{false};
   Thread housekeeping_thread_;
   std::function<std::string()> watchdog_;
+  std::function<void(std::uint64_t)> cycle_hook_;
 };
 
 }  // namespace slant::daemon

@@ -13,6 +13,7 @@ namespace {
 constexpr std::size_t kRingBytesPerRecord = 1024;
 constexpr std::size_t kMinRingBytes = 256 * 1024;
 constexpr std::int64_t kMetaWaitNs = 3'000'000'000;  // how long to wait for the PP answer
+constexpr std::int64_t kHoldBackNs = 200'000'000;    // see drain()
 }  // namespace
 
 Recorder::Recorder(std::string path, std::int64_t fsync_interval_ns, std::size_t queue_records)
@@ -78,9 +79,14 @@ void Recorder::run() {
   }
 }
 
-// Writes queued records oldest first across both queues; without
-// `everything`, at most what was queued when it began (so stop_ is seen).
+// Writes queued records oldest first across both queues. Each queue is in
+// time order (its producer stamps a record just before it queues it), so
+// holding back the last kHoldBackNs lets a record stamped a moment earlier on
+// the other thread, and queued a moment later, still go first: the file is in
+// time order across channels. Without `everything`, at most what was queued
+// when it began (so stop_ is seen).
 bool Recorder::drain(bool everything) {
+  const std::int64_t write_before = everything ? INT64_MAX : monotonic_now_ns() - kHoldBackNs;
   std::size_t budget = everything ? SIZE_MAX : loop_.records() + scanner_.records();
   while (budget-- > 0) {
     RecordRing::Header a{}, b{};
@@ -89,6 +95,7 @@ bool Recorder::drain(bool everything) {
     if (!has_a && !has_b) return true;
     RecordRing& ring = (has_a && (!has_b || a.t_ns <= b.t_ns)) ? loop_ : scanner_;
     const RecordRing::Header& h = (&ring == &loop_) ? a : b;
+    if (h.t_ns >= write_before) return false;
     if (h.size > buffer_.size()) buffer_.resize(h.size);
     ring.pop(h, buffer_.data());
     if (open_failed_.load()) continue;  // not recording: just keep the queues empty

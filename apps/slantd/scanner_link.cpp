@@ -85,7 +85,7 @@ std::unique_ptr<hokuyo::Transport> make_transport(const ScannerConfig& scanner) 
 ScannerLink::ScannerLink(std::unique_ptr<hokuyo::Transport> transport,
                          const hokuyo::DriverConfig& config, const RealtimeConfig& realtime,
                          RecordRing* recording)
-    : realtime_(realtime), scans_(kScanQueue), events_(kEventQueue) {
+    : realtime_(realtime), scans_(kScanQueue), events_(kEventQueue), recording_(recording) {
   link_name_ = transport->name();
   if (recording) {
     transport = std::make_unique<RecordingTransport>(std::move(transport), *recording,
@@ -172,6 +172,12 @@ void ScannerLink::on_scan(const Scan& scan) {
 
 void ScannerLink::on_event(const hokuyo::DriverEvent& event) {
   if (!events_.push(event)) counters_.events_lost.fetch_add(1, std::memory_order_relaxed);
+  // Recorded here, in the order of the scanner traffic around it.
+  if (recording_ &&
+      !recording_->push(static_cast<std::uint8_t>(slog::Channel::kEvent), monotonic_now_ns(),
+                        event.text, std::strlen(event.text))) {
+    counters_.record_drops.fetch_add(1, std::memory_order_relaxed);
+  }
 }
 
 mavlink::ScannerState ScannerLink::state(std::int64_t now_ns, std::int64_t scan_period_ns) const {

@@ -80,6 +80,7 @@ class ScannerLink : private hokuyo::DriverListener {
   SpscRing<TimedScan> scans_;
   SpscRing<hokuyo::DriverEvent> events_;
   ScannerCounters counters_;
+  RecordRing* recording_;
   char model_[64] = {};
   std::string link_name_;
   std::atomic<bool> stop_{false};
