@@ -1,0 +1,294 @@
+// slant-calibrate end to end: slant-sim records a calib-* scenario (its meta
+// holds the true mount), slant-calibrate runs on it as a user would, with a
+// wrong mount configured, and its printed TOML is read back.
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <optional>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <catch2/catch.hpp>
+
+#include "slant/config_file.hpp"
+#include "slant/slog/reader.hpp"
+#include "slant/slog/writer.hpp"
+
+namespace {
+
+const std::string kSim = std::string(SLANT_BINARY_DIR) + "/bin/slant-sim";
+const std::string kCalibrate = std::string(SLANT_BINARY_DIR) + "/bin/slant-calibrate";
+const std::string kSource = std::string(SLANT_SOURCE_DIR) + "/";
+const std::string kOut = std::string(SLANT_BINARY_DIR) + "/tests/test_calibrate_cli_";
+
+struct Run {
+  int code = -1;
+  std::string out, err;
+};
+
+std::string slurp(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+void spit(const std::string& path, const std::string& text) {
+  std::ofstream f(path, std::ios::binary);
+  f << text;
+}
+
+Run run(const std::string& program, const std::string& args, const std::string& tag) {
+  const std::string out = kOut + tag + ".stdout", err = kOut + tag + ".stderr";
+  const std::string cmd = "'" + program + "' " + args + " >'" + out + "' 2>'" + err + "'";
+  const int status = std::system(cmd.c_str());
+  Run r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+// Records a scenario of scenarios/ (or any path from the source dir); returns the .slog path.
+std::string record(const std::string& scenario, const std::string& tag) {
+  const std::string slog = kOut + tag + ".slog";
+  const Run r = run(kSim, "'" + kSource + scenario + "' --out '" + slog + "'", tag + "_sim");
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  return slog;
+}
+
+std::string wrong_config(const std::string& tag, double kappa_deg, double roll_deg) {
+  const std::string path = kOut + tag + "_config.toml";
+  std::ostringstream s;
+  s << "[mount]\nkappa_deg = " << kappa_deg << "\nroll_deg = " << roll_deg << "\n";
+  spit(path, s.str());
+  return path;
+}
+
+// One printed estimate: `key = value  # ±sigma, configured c...`.
+struct Estimate {
+  double value = 0.0, sigma = 0.0, configured = 0.0;
+};
+std::optional<Estimate> estimate(const std::string& text, const std::string& key) {
+  const std::regex line("(^|\n)" + key + " = ([-0-9.]+)  # ±([0-9.]+), configured ([-0-9.]+)");
+  std::smatch m;
+  if (!std::regex_search(text, m, line)) return std::nullopt;
+  return Estimate{std::stod(m[2]), std::stod(m[3]), std::stod(m[4])};
+}
+
+int count_lines(const std::string& text) {
+  int n = 0;
+  for (char c : text) n += c == '\n';
+  return n;
+}
+
+// The printed table is valid configuration: it loads, and means what it says.
+void check_loads(const std::string& text, double kappa_deg, std::optional<double> roll_deg) {
+  slant::Config c;
+  REQUIRE_NOTHROW(slant::apply_config(text, "slant-calibrate output", c));
+  CHECK(c.pipeline.mount.kappa_rad * slant::kRadToDeg == Approx(kappa_deg).margin(1e-9));
+  if (roll_deg) CHECK(c.pipeline.mount.roll_rad * slant::kRadToDeg == Approx(*roll_deg).margin(1e-9));
+}
+
+}  // namespace
+
+TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (true 12 / 0): both within 0.1 deg") {
+  const std::string slog = record("scenarios/calib-flat.toml", "flat");
+  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("flat", 10.5, 1.0) + "'", "flat");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  CHECK(r.err.empty());
+  const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
+  REQUIRE(kappa);
+  REQUIRE(roll);
+  CHECK(std::abs(kappa->value - 12.0) < 0.1);
+  CHECK(std::abs(roll->value - 0.0) < 0.1);
+  CHECK(kappa->configured == 10.5);
+  CHECK(roll->configured == 1.0);
+  // Not absurd: the truth within 4 sigma, and sigma neither zero nor huge.
+  CHECK(std::abs(kappa->value - 12.0) < 4.0 * kappa->sigma);
+  CHECK(std::abs(roll->value) < 4.0 * roll->sigma);
+  CHECK(kappa->sigma > 0.005);
+  CHECK(kappa->sigma < 0.1);
+  CHECK(roll->sigma > 0.005);
+  CHECK(roll->sigma < 0.1);
+  // 4 deg of sway do not show the lever arm's z; one heading leaves the cross slope unknown.
+  CHECK(r.out.find("# lever_arm_m z not estimated: not observable in this flight") != std::string::npos);
+  CHECK(r.out.find("level toward east (assumed)") != std::string::npos);
+  CHECK(r.out.find("\nlever_arm_m") == std::string::npos);
+  check_loads(r.out, kappa->value, roll->value);
+}
+
+TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta) the corrections are ~0") {
+  const std::string slog = record("scenarios/calib-flat.toml", "true");
+  const Run r = run(kCalibrate, "'" + slog + "'", "true");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  CHECK(r.out.find("configured mount from the recording's meta [mount]") != std::string::npos);
+  const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
+  REQUIRE(kappa);
+  REQUIRE(roll);
+  CHECK(kappa->configured == 12.0);
+  CHECK(roll->configured == 0.0);
+  CHECK(std::abs(kappa->value - kappa->configured) < 0.1);
+  CHECK(std::abs(roll->value - roll->configured) < 0.1);
+  CHECK(std::abs(kappa->value - kappa->configured) < 4.0 * kappa->sigma);
+  CHECK(std::abs(roll->value - roll->configured) < 4.0 * roll->sigma);
+
+  SECTION("a --config without [mount] keeps the recording's mount") {
+    const std::string cfg = kOut + "true_nomount.toml";
+    spit(cfg, "[boxes]\n");
+    const Run c = run(kCalibrate, "'" + slog + "' --config '" + cfg + "'", "true_nomount");
+    INFO(c.out << c.err);
+    REQUIRE(c.code == 0);
+    const auto k2 = estimate(c.out, "kappa_deg");
+    REQUIRE(k2);
+    CHECK(k2->configured == 12.0);
+    CHECK(k2->value == kappa->value);
+  }
+}
+
+TEST_CASE("slant-calibrate: level flight at one height: the lever arm and kappa are not observable") {
+  const std::string slog = record("scenarios/calib-level.toml", "level");
+  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("level", 10.5, 1.0) + "'", "level");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  CHECK(r.out.find("# lever_arm_m z not estimated: not observable in this flight") != std::string::npos);
+  CHECK(r.out.find("only through the cosine of the tilt") != std::string::npos);
+  CHECK(r.out.find("# kappa_deg left out: not observable in this flight") != std::string::npos);
+  CHECK(r.out.find("kappa error looks like a shift of the ground's height") != std::string::npos);
+  CHECK(r.out.find("keep the configured 10.500") != std::string::npos);
+  CHECK_FALSE(estimate(r.out, "kappa_deg"));
+  // The roll shows across the scan line.
+  const auto roll = estimate(r.out, "roll_deg");
+  REQUIRE(roll);
+  CHECK(std::abs(roll->value) < 0.1);
+  // Loads: the left-out kappa keeps the default of a file without it.
+  check_loads(r.out, 12.0, roll->value);
+}
+
+TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): slope, kappa and roll") {
+  const std::string slog = record("scenarios/calib-sloped.toml", "sloped");
+  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("sloped", 10.5, 1.0) + "'", "sloped");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
+  REQUIRE(kappa);
+  REQUIRE(roll);
+  CHECK(std::abs(kappa->value - 12.0) < 0.1);
+  CHECK(std::abs(roll->value) < 0.1);
+  std::smatch m;
+  const std::regex east("rising ([-0-9.]+) deg \\(±([0-9.]+)\\) toward east");
+  REQUIRE(std::regex_search(r.out, m, east));
+  CHECK(std::abs(std::stod(m[1]) - 2.0) < 0.1);
+  CHECK(std::abs(std::stod(m[1]) - 2.0) < 4.0 * std::stod(m[2]));
+
+  SECTION("--ground level over sloped ground: the fit says the returns do not lie on one level plane") {
+    const Run l = run(kCalibrate, "'" + slog + "' --ground level --config '" + wrong_config("sloped", 10.5, 1.0) + "'",
+                      "sloped_level");
+    INFO(l.out << l.err);
+    REQUIRE(l.code == 0);
+    CHECK(l.out.find("level toward east (--ground level)") != std::string::npos);
+    CHECK(l.out.find("the ground may not be flat or level") != std::string::npos);
+  }
+}
+
+TEST_CASE("slant-calibrate: issue 7 row: calibration-flat (kappa 13.5) with the eval's wrong mount (12.0 / 1.0)") {
+  const std::string slog = record("scenarios/calibration-flat.toml", "issue7");
+  const Run r = run(kCalibrate, "'" + slog + "' --config '" + kSource + "tools/eval/calibration-wrong-mount.toml'",
+                    "issue7");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
+  REQUIRE(kappa);
+  REQUIRE(roll);
+  CHECK(kappa->configured == 12.0);
+  CHECK(roll->configured == 1.0);
+  CHECK(std::abs(kappa->value - 13.5) < 0.1);
+  CHECK(std::abs(roll->value) < 0.1);
+  CHECK(std::abs(kappa->value - 13.5) < 4.0 * kappa->sigma);
+  // The pillars and the rope are obstacle hits, set aside.
+  std::smatch m;
+  REQUIRE(std::regex_search(r.out, m, std::regex("# ([0-9]+) returns, ([0-9]+) on the ground plane")));
+  CHECK(std::stoll(m[2]) < std::stoll(m[1]));
+}
+
+TEST_CASE("slant-calibrate: a damaged recording: one line per damage, the estimate from what is intact") {
+  const std::string slog = record("scenarios/calib-flat.toml", "damaged");
+  std::string bytes = slurp(slog);
+  REQUIRE(bytes.size() > 100000);
+  for (std::size_t at : {bytes.size() / 3, bytes.size() * 2 / 3})
+    for (std::size_t i = 0; i < 200; ++i) bytes[at + i] = 'U';
+  spit(slog, bytes);
+  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("damaged", 10.5, 1.0) + "'", "damaged");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  CHECK(count_lines(r.err) == 2);
+  CHECK(r.err.find("slant-calibrate: " + slog + ": " + slog + ": byte ") == 0);
+  const auto kappa = estimate(r.out, "kappa_deg");
+  REQUIRE(kappa);
+  CHECK(std::abs(kappa->value - 12.0) < 0.1);
+}
+
+TEST_CASE("slant-calibrate: a recording without navigation: exit 1, one line saying why") {
+  const std::string full = record("scenarios/calib-flat.toml", "nonav_full");
+  const std::string slog = kOut + "nonav.slog";
+  {
+    slant::slog::Reader reader;
+    REQUIRE(reader.open(full).ok);
+    slant::slog::Writer writer;
+    REQUIRE(writer.open(slog, reader.meta()).ok());
+    slant::slog::Record rec;
+    while (reader.next(rec))
+      if (rec.channel == slant::slog::Channel::kScannerRx)
+        REQUIRE(writer.append(rec.channel, rec.t_ns, rec.payload.data(), rec.payload.size()).ok());
+    REQUIRE(writer.close().ok());
+  }
+  const Run r = run(kCalibrate, "'" + slog + "'", "nonav");
+  INFO(r.out << r.err);
+  CHECK(r.code == 1);
+  CHECK(r.out.empty());
+  CHECK(count_lines(r.err) == 1);
+  CHECK(r.err.find("slant-calibrate: " + slog + ": nothing to calibrate from: too few ground returns with navigation") ==
+        0);
+}
+
+TEST_CASE("slant-calibrate: bad usage exits 2") {
+  CHECK(run(kCalibrate, "", "usage_none").code == 2);
+  CHECK(run(kCalibrate, "x.slog --no-such-option", "usage_option").code == 2);
+  CHECK(run(kCalibrate, "x.slog --ground bumpy", "usage_ground").code == 2);
+  CHECK(run(kCalibrate, "x.slog --step-stride 0", "usage_stride").code == 2);
+  const Run help = run(kCalibrate, "--help", "usage_help");
+  CHECK(help.code == 0);
+  CHECK(help.out.find("--config") != std::string::npos);
+}
+
+TEST_CASE("slant-calibrate: an unreadable recording or configuration exits 1 with one line") {
+  const Run missing = run(kCalibrate, "/nonexistent/flight.slog", "missing");
+  CHECK(missing.code == 1);
+  CHECK(count_lines(missing.err) == 1);
+  CHECK(missing.err.find("slant-calibrate: /nonexistent/flight.slog") == 0);
+  CHECK(missing.out.empty());
+
+  const std::string junk = kOut + "junk.slog";
+  spit(junk, "this is not a recording\n");
+  const Run bad = run(kCalibrate, "'" + junk + "'", "junk");
+  CHECK(bad.code == 1);
+  CHECK(count_lines(bad.err) == 1);
+  CHECK(bad.err.find("slant-calibrate: " + junk) == 0);
+
+  const std::string slog = record("scenarios/calib-flat.toml", "badcfg");
+  const std::string cfg = kOut + "badcfg.toml";
+  spit(cfg, "[mount]\nkappa_deg = \"twelve\"\n");
+  const Run c = run(kCalibrate, "'" + slog + "' --config '" + cfg + "'", "badcfg");
+  CHECK(c.code == 1);
+  CHECK(count_lines(c.err) == 1);
+  CHECK(c.err.find(cfg + ":2") != std::string::npos);
+  CHECK(c.err.find("kappa_deg") != std::string::npos);
+}
