@@ -188,6 +188,7 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
       if (sys < 1 || sys > 255 || comp < 0 || comp > 255) s.fail(item, "nav_sources", "each [sysid, compid] must be within [1..255, 0..255] (compid 0: any)");
       c.links.nav_sources.push_back(NavSource{static_cast<int>(sys), static_cast<int>(comp)});
     });
+    s.string("nav_source_address", c.links.nav_source_address);
     s.number("nav_timeout_s", c.links.nav_timeout_s, 0.01, 10.0);
     s.string("signing_key", c.links.signing_key_hex);
     if (!c.links.signing_key_hex.empty() &&
@@ -363,6 +364,7 @@ std::string to_toml(const Config& c) {
     o << (i ? ", " : "") << "[" << c.links.nav_sources[i].sysid << ", " << c.links.nav_sources[i].compid << "]";
   }
   o << "]\n"
+    << "nav_source_address = " << str(c.links.nav_source_address) << "\n"
     << "nav_timeout_s = " << c.links.nav_timeout_s << "\n"
     << "signing_key = " << str(c.links.signing_key_hex) << "\n"
     << "mavlink1 = " << (c.links.mavlink1 ? "true" : "false") << "\n"

@@ -132,6 +132,23 @@ foreach(mode height-gate nav-loss bad-input unplug deadlines)
                    ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
   set_tests_properties(slantd_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
 endforeach()
+# Exit codes and one-line messages of cli.md.
+function(slantd_cli_test name expected_rc expected_text)
+  add_test(NAME slantd_cli:${name}
+           COMMAND sh -c "out=$($<TARGET_FILE:slantd> \"$@\" 2>&1); rc=$?; echo \"$out\"; \
+                          [ $rc -eq ${expected_rc} ] && echo \"$out\" | grep -q -- '${expected_text}'"
+                   slantd ${ARGN})
+endfunction()
+slantd_cli_test(bad_usage_exits_2 2 "not expected" --bogus)
+slantd_cli_test(sim_faults_need_sim 2 "needs --sim" --sim-faults unplug@1)
+slantd_cli_test(missing_config_names_the_file 1 "/nonexistent/x.toml" --config /nonexistent/x.toml)
+slantd_cli_test(no_scanner_configured 1 "no scanner configured" --nav-udp 127.0.0.1:0)
+slantd_cli_test(bad_output_address 1 "out_udp.*not a numeric IP:PORT"
+                --sim ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml --out-udp nonsense)
+slantd_cli_test(sim_uses_the_scenario_mount 0 "kappa_deg = 6$"
+                --sim ${PROJECT_SOURCE_DIR}/scenarios/kappa6-2m.toml --print-config)
+slantd_cli_test(print_config_round_trips 0 "^fifo_priority = 50$"
+                --config ${PROJECT_SOURCE_DIR}/apps/slantd/slantd.toml --print-config)
 # make install into a temporary prefix; a consumer project finds slant::core there.
 add_test(NAME slantd_install_find_package
          COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_install.py

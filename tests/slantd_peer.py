@@ -10,9 +10,9 @@ MODE:
                truth, the gate where it stands, OBSTACLE_DISTANCE sectors, HEARTBEAT.
   nav-loss     as above; the relay stops for 1.5 s: no valid output 200 ms after the
                last navigation, STATUSTEXT, valid again when navigation comes back.
-  bad-input    slantd --sim; garbage, wrong-source, bad-CRC, NaN and unknown-message
-               datagrams are fired at its navigation port: each counted under its
-               reason, the loop keeps its rate and its height.
+  bad-input    slantd --sim; garbage, wrong-source, bad-CRC, NaN, unknown-message and
+               wrong-address datagrams are fired at its navigation port: each counted
+               under its reason, the loop keeps its rate and its height.
   unplug       slantd --sim --sim-faults unplug@6:1.5: the loop keeps its rate and
                HEARTBEAT/SLANT_HEALTH, reports the fault, streams again after replug.
   deadlines    slantd --sim for 20 s: at most 1 % of the deadlines missed.
@@ -269,11 +269,13 @@ def summary_numbers(text):
                   r"(\d+) without navigation\)", text)
     if m:
         s["processed"], s["dropped"] = int(m[1]), int(m[2])
-    m = re.search(r"navigation: (\d+) datagrams, (\d+) samples; dropped: (.*); truncated (\d+)", text)
+    m = re.search(r"navigation: (\d+) datagrams, (\d+) samples; dropped: (.*); "
+                  r"from another address (\d+); truncated (\d+)", text)
     if m:
         s["nav_datagrams"] = int(m[1])
         for name, n in re.findall(r"([a-z ]+?) (\d+)(?:,|$)", m[3]):
             s["nav " + name.strip()] = int(n)
+        s["nav from another address"] = int(m[4])
     return s
 
 
@@ -475,7 +477,8 @@ def mode_nav_loss(args, dialect):
 
 
 def mode_bad_input(args, dialect):
-    slantd, out, nav_port = start_sim(args, dialect, ["--quiet"], 12)
+    slantd, out, nav_port = start_sim(args, dialect, ["--quiet"], 12,
+                                      REALTIME + '[links]\nnav_source_address = "127.0.0.1"\n')
     if nav_port is None:
         slantd.stop()
         return
@@ -486,11 +489,14 @@ def mode_bad_input(args, dialect):
     m = dialect.m
     stranger = m.MAVLink(None, srcSystem=99, srcComponent=1)
     autopilot = m.MAVLink(None, srcSystem=1, srcComponent=1)
+    # Another host on the link (127.0.0.2 is loopback too): not the configured address.
+    elsewhere = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    elsewhere.bind(("127.0.0.2", 0))
     sent = {"not mavlink": 0, "wrong source": 0, "bad crc": 0, "bad value": 0,
-            "unknown message": 0}
+            "unknown message": 0, "from another address": 0}
     t_inject0 = time.monotonic()
-    for i in range(300):
-        kind = i % 6
+    for i in range(350):
+        kind = i % 7
         if kind in (0, 1):
             sock.sendto(b"hello, not MAVLink %d\n" % i, target)  # no 0xFD / 0xFE byte in it
             sent["not mavlink"] += 1
@@ -508,6 +514,10 @@ def mode_bad_input(args, dialect):
             sock.sendto(autopilot.attitude_encode(1000 + i, float("nan"), 0.0, 0.0, 0, 0, 0)
                         .pack(autopilot), target)
             sent["bad value"] += 1
+        elif kind == 6:
+            elsewhere.sendto(autopilot.attitude_encode(1000 + i, 0.0, 0.0, 0.0, 0, 0, 0)
+                             .pack(autopilot), target)
+            sent["from another address"] += 1
         else:
             # A v2 frame of message id 50000, which no dialect defines.
             sock.sendto(bytes([0xFD, 2, 0, 0, i & 0xFF, 1, 1, 0x50, 0xC3, 0x00, 7, 7, 0x12, 0x34]),

@@ -65,13 +65,14 @@ TEST_CASE("unknown keys and tables are errors naming the key and the line") {
 TEST_CASE("the printed configuration reads back to the same values") {
   Config c;
   apply_config("[mount]\nkappa_deg = 7.5\nupside_down = true\n[scanner]\nserial = \"/dev/ttyACM0\"\n"
-               "[pipeline]\ndeskew = true\n", "a.toml", c);
+               "[pipeline]\ndeskew = true\n[links]\nnav_source_address = \"192.168.1.20\"\n", "a.toml", c);
   Config back;
   apply_config(to_toml(c), "printed", back);
   CHECK(back.pipeline.mount.kappa_rad == Approx(c.pipeline.mount.kappa_rad));
   CHECK(back.pipeline.mount.upside_down);
   CHECK(back.scanner.serial_device == "/dev/ttyACM0");
   CHECK(back.pipeline.deskew);
+  CHECK(back.links.nav_source_address == "192.168.1.20");
   CHECK(to_toml(back) == to_toml(c));
 }
 

@@ -74,6 +74,16 @@ Daemon::Daemon(const DaemonOptions& options)
     throw StartupError("output link (--out-udp / [links] out_udp): '" + config_.links.out_udp +
                        "' is not a numeric IP:PORT");
   }
+  if (!config_.links.nav_source_address.empty()) {
+    bool source_port = false;
+    if (!mavlink::parse_udp_address(config_.links.nav_source_address, nav_source_,
+                                    source_port)) {
+      throw StartupError("[links] nav_source_address: '" + config_.links.nav_source_address +
+                         "' is not a numeric IP or IP:PORT");
+    }
+    check_nav_source_ = true;
+    check_nav_source_port_ = source_port;
+  }
   e = out_socket_.open_unbound(out_to_.ss_family == AF_INET6);
   if (!e.empty()) throw StartupError("output link: " + e);
   if (!config_.links.signing_key_hex.empty()) {
@@ -272,9 +282,30 @@ void Daemon::drain_nav(std::int64_t budget) {
                                                    dg.arrival_ns, datagram_.data(), dg.size)) {
       ++record_drops_;
     }
+    if (check_nav_source_ && !from_nav_source(dg.from)) {
+      ++nav_wrong_address_;  // recorded (it crossed the link), not used
+      continue;
+    }
     chain_->nav_datagram(datagram_.data(), dg.size, dg.arrival_ns,
                          reinterpret_cast<const sockaddr*>(&dg.from), dg.from_len);
   }
+}
+
+bool Daemon::from_nav_source(const sockaddr_storage& from) const {
+  if (from.ss_family != nav_source_.ss_family) return false;
+  if (from.ss_family == AF_INET) {
+    const auto& a = reinterpret_cast<const sockaddr_in&>(from);
+    const auto& b = reinterpret_cast<const sockaddr_in&>(nav_source_);
+    return a.sin_addr.s_addr == b.sin_addr.s_addr &&
+           (!check_nav_source_port_ || a.sin_port == b.sin_port);
+  }
+  if (from.ss_family == AF_INET6) {
+    const auto& a = reinterpret_cast<const sockaddr_in6&>(from);
+    const auto& b = reinterpret_cast<const sockaddr_in6&>(nav_source_);
+    return std::memcmp(&a.sin6_addr, &b.sin6_addr, sizeof a.sin6_addr) == 0 &&
+           (!check_nav_source_port_ || a.sin6_port == b.sin6_port);
+  }
+  return false;
 }
 
 void Daemon::take_events() {
@@ -465,6 +496,7 @@ void Daemon::update_status(std::int64_t now_ns) {
   s.nav_samples = cc.nav_samples;
   s.nav_dropped = nc.dropped;
   s.nav_truncated = nav_truncated_;
+  s.nav_wrong_address = nav_wrong_address_;
   s.out_messages = out_messages_;
   s.out_send_errors = out_send_errors_;
   s.distance_sensor_sent = distance_sensor_sent_;
@@ -604,7 +636,8 @@ std::string Daemon::summary() const {
     o << (i ? ", " : " ") << mavlink::to_string(static_cast<mavlink::NavDrop>(i)) << " "
       << s.nav_dropped[i];
   }
-  o << "; truncated " << s.nav_truncated << "\n";
+  o << "; from another address " << s.nav_wrong_address << "; truncated " << s.nav_truncated
+    << "\n";
   o << "slantd: output: " << s.out_messages << " messages (" << s.distance_sensor_sent
     << " DISTANCE_SENSOR), " << s.out_send_errors << " send errors";
   if (recorder_) {

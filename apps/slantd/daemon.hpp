@@ -78,6 +78,7 @@ struct Status {
   std::uint64_t nav_samples = 0;
   std::array<std::uint64_t, static_cast<std::size_t>(mavlink::NavDrop::kCount)> nav_dropped{};
   std::uint64_t nav_truncated = 0;  // datagrams longer than the receive buffer
+  std::uint64_t nav_wrong_address = 0;  // from an address other than [links] nav_source_address
   std::uint64_t out_messages = 0;
   std::uint64_t out_send_errors = 0;
   std::uint64_t distance_sensor_sent = 0;
@@ -143,6 +144,7 @@ class Daemon {
   void log(const char* fmt, ...) __attribute__((format(printf, 2, 3)));
   void record_event(std::int64_t t_ns, const char* text);
   bool nav_fresh(std::int64_t now_ns, std::int64_t* age_ns) const;
+  bool from_nav_source(const sockaddr_storage& from) const;
   void housekeeping();
   std::string meta_text(bool must, bool& ready) const;
 
@@ -188,6 +190,10 @@ class Daemon {
   std::uint64_t out_messages_ = 0;
   std::uint64_t out_send_errors_ = 0;
   std::uint64_t nav_truncated_ = 0;
+  std::uint64_t nav_wrong_address_ = 0;
+  sockaddr_storage nav_source_{};
+  bool check_nav_source_ = false;
+  bool check_nav_source_port_ = false;
   std::uint64_t record_drops_ = 0;
   std::uint64_t events_seen_ = 0;
   std::array<std::uint64_t, hokuyo::kDriverFaultCount> faults_seen_{};

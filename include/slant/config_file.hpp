@@ -34,6 +34,7 @@ struct LinkConfig {
   int sysid = 1;                           // our own MAVLink identity
   int compid = 191;                        // MAV_COMP_ID_ONBOARD_COMPUTER
   std::vector<NavSource> nav_sources{NavSource{}};  // navigation accepted only from these
+  std::string nav_source_address;          // and only from this "IP" or "IP:PORT"; empty: any
   double nav_timeout_s = 0.2;              // older navigation makes results invalid
   std::string signing_key_hex;             // 64 hex chars: MAVLink 2 signing on; empty: off
   bool mavlink1 = false;                   // send MAVLink 1 where a message allows it
