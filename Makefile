@@ -12,8 +12,11 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
 .PHONY: deps build test demo clean cross-deps cross-test cross-test-aarch64 cross-test-armhf \
   bench fuzz fuzz-deps sanitize sanitize-thread
 
+# dpkg-query, not dpkg -s: with the cross architectures added, `dpkg -s zlib1g-dev`
+# fails as ambiguous (amd64 and arm64 instances) although it is installed.
 deps: $(VENV)/.stamp
-	@missing=$$(for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	@missing=$$(for p in $(APT_PACKAGES); do \
+	  dpkg-query -W -f='$${db:Status-Abbrev}\n' $$p 2>/dev/null | grep -q '^ii' || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
 	  echo "deps: installing$$(echo $$missing | sed 's/^/ /')"; \
 	  $(SUDO) apt-get update -qq && \
@@ -90,7 +93,7 @@ fuzz-deps: deps
 	fi
 fuzz: fuzz-deps
 	cmake --preset fuzz
-	cmake --build --preset fuzz -j $(JOBS)
+	cmake --build --preset fuzz -j $(JOBS) --target fuzz_all
 	./fuzz/smoke.sh build-fuzz
 
 # The whole ctest suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/),

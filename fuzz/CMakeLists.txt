@@ -32,3 +32,9 @@ foreach(lib slant_core slant_hokuyo slant_slog slant_mavlink slant_config slant_
     endforeach()
   endif()
 endforeach()
+
+# Everything `make fuzz` needs, without the programs and tests of the project.
+add_custom_target(fuzz_all)
+foreach(name ${SLANT_FUZZ_TARGETS})
+  add_dependencies(fuzz_all fuzz_${name})
+endforeach()
