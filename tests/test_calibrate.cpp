@@ -51,7 +51,7 @@ std::vector<GroundRay> fly(const Flight& f) {
   std::normal_distribution<double> normal(0.0, 1.0);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
   const slant::RayTable rays(f.mount);
-  const Eigen::Vector3d normal_down(-f.slope_n, -f.slope_e, 1.0);  // (p . n) = ground_d on the ground
+  const Eigen::Vector3d normal_down(-f.slope_n, -f.slope_e, 1.0);  // p . n = ground_d on it
   std::vector<GroundRay> out;
   for (int k = 0; k < f.scans; ++k) {
     const double t = k / 40.0;
@@ -59,9 +59,9 @@ std::vector<GroundRay> fly(const Flight& f) {
     const double roll = f.sway_deg * kDegToRad * std::sin(w);
     const double pitch = f.sway_deg * kDegToRad * std::cos(w);
     const double yaw = f.turns ? 2.0 * slant::kPi * k / f.scans : 0.0;
-    const double speed = 5.0;
-    Eigen::Vector3d p(f.turns ? 12.0 * std::sin(yaw) : -40.0 + speed * t, f.turns ? 12.0 * (1.0 - std::cos(yaw)) : 0.0,
-                      0.0);
+    // A straight line north at 5 m/s, or a circle of 12 m radius.
+    Eigen::Vector3d p(-40.0 + 5.0 * t, 0.0, 0.0);
+    if (f.turns) p = Eigen::Vector3d(12.0 * std::sin(yaw), 12.0 * (1.0 - std::cos(yaw)), 0.0);
     p.z() = f.ground_d + f.slope_n * p.x() + f.slope_e * p.y() - height_at(f, t);
     const Eigen::Quaterniond q_true = slant::quaternion_from_euler(roll, pitch, yaw);
     // What the navigation reports: the truth turned by this scan's error.
@@ -76,7 +76,8 @@ std::vector<GroundRay> fly(const Flight& f) {
       if (denom <= 1e-6) continue;
       double range = (f.ground_d - origin.dot(normal_down)) / denom;
       if (range <= 0.0 || range > 30.0) continue;
-      if (uniform(rng) < f.obstacle_fraction) range *= 0.6;  // a hit on something 40 % of the way up
+      // A hit on something standing 40 % of the way up from the ground.
+      if (uniform(rng) < f.obstacle_fraction) range *= 0.6;
       range += f.range_sigma_m * normal(rng);
       out.push_back(GroundRay{k, step, range, q_nav, p});
     }
@@ -97,7 +98,8 @@ double sigma_deg(const EstimateResult& e, Param p) { return e[p].sigma * kRadToD
 
 }  // namespace
 
-TEST_CASE("calibrate: noise-free flight with large tilts and a full turn gives back every parameter") {
+TEST_CASE("calibrate: noise-free flight with large tilts and a full turn gives back "
+          "every parameter") {
   Flight f;
   f.mount.kappa_rad = 12.0 * kDegToRad;
   f.mount.roll_rad = 0.5 * kDegToRad;
@@ -112,8 +114,8 @@ TEST_CASE("calibrate: noise-free flight with large tilts and a full turn gives b
   const EstimateResult e = estimate_mount(rays, wrong_mount(f.mount));
   REQUIRE(e.ok);
   CHECK(e.converged);
-  for (Param p : {Param::kKappa, Param::kRoll, Param::kLeverZ, Param::kGroundD, Param::kSlopeN, Param::kSlopeE})
-    CHECK(e[p].state == ParamState::kEstimated);
+  for (int p = 0; p < slant::calibrate::kParamCount; ++p)
+    CHECK(e.params[static_cast<std::size_t>(p)].state == ParamState::kEstimated);
   CHECK(deg_of(e, Param::kKappa) == Approx(12.0).margin(1e-5));
   CHECK(deg_of(e, Param::kRoll) == Approx(0.5).margin(1e-5));
   CHECK(e[Param::kLeverZ].value == Approx(0.12).margin(1e-5));
@@ -128,7 +130,8 @@ TEST_CASE("calibrate: noise-free flight with large tilts and a full turn gives b
   CHECK(e.max_tilt_rad * kRadToDeg == Approx(25.0).margin(0.5));
 }
 
-TEST_CASE("calibrate: paper-level attitude noise, sway and height steps: kappa and roll within 4 sigma") {
+TEST_CASE("calibrate: paper-level attitude noise, sway and height steps: kappa and roll "
+          "within 4 sigma") {
   Flight f;
   f.mount.kappa_rad = 12.0 * kDegToRad;
   f.attitude_sigma_deg = 0.5;
@@ -137,8 +140,9 @@ TEST_CASE("calibrate: paper-level attitude noise, sway and height steps: kappa a
     f.seed = seed;
     const EstimateResult e = estimate_mount(fly(f), wrong_mount(f.mount));
     REQUIRE(e.ok);
-    INFO("seed " << seed << ": kappa " << deg_of(e, Param::kKappa) << " +- " << sigma_deg(e, Param::kKappa)
-                 << ", roll " << deg_of(e, Param::kRoll) << " +- " << sigma_deg(e, Param::kRoll));
+    INFO("seed " << seed << ": kappa " << deg_of(e, Param::kKappa) << " +- "
+                 << sigma_deg(e, Param::kKappa) << ", roll " << deg_of(e, Param::kRoll) << " +- "
+                 << sigma_deg(e, Param::kRoll));
     REQUIRE(e[Param::kKappa].state == ParamState::kEstimated);
     REQUIRE(e[Param::kRoll].state == ParamState::kEstimated);
     CHECK(std::abs(deg_of(e, Param::kKappa) - 12.0) < 4.0 * sigma_deg(e, Param::kKappa));
@@ -161,7 +165,8 @@ TEST_CASE("calibrate: paper-level attitude noise, sway and height steps: kappa a
   }
 }
 
-TEST_CASE("calibrate: the uncertainty is honest over many flights (errors / sigma have rms near 1)") {
+TEST_CASE("calibrate: the uncertainty is honest over many flights "
+          "(errors / sigma have rms near 1)") {
   Flight f;
   f.mount.kappa_rad = 12.0 * kDegToRad;
   f.attitude_sigma_deg = 0.5;
@@ -214,7 +219,8 @@ TEST_CASE("calibrate: level flight at one height leaves kappa and the lever arm 
   CHECK(e.height_max_m - e.height_min_m < 0.5);
 }
 
-TEST_CASE("calibrate: on one straight line a sloped ground model leaves the roll to the cross slope") {
+TEST_CASE("calibrate: on one straight line a sloped ground model leaves the roll to the "
+          "cross slope") {
   Flight f;
   f.mount.kappa_rad = 12.0 * kDegToRad;
   f.attitude_sigma_deg = 0.5;
@@ -230,7 +236,8 @@ TEST_CASE("calibrate: on one straight line a sloped ground model leaves the roll
   // The slope took the 1 deg roll error, times cos(kappa): the roll turns the
   // scan plane about the centre ray, tilted down by kappa.
   CHECK(e[Param::kSlopeE].state == ParamState::kEstimated);
-  CHECK(std::atan(e[Param::kSlopeE].value) * kRadToDeg == Approx(std::cos(12.0 * kDegToRad)).margin(0.1));
+  CHECK(std::atan(e[Param::kSlopeE].value) * kRadToDeg ==
+        Approx(std::cos(12.0 * kDegToRad)).margin(0.1));
   CHECK(std::abs(deg_of(e, Param::kKappa) - 12.0) < 4.0 * sigma_deg(e, Param::kKappa));
 
   SECTION("a level ground model gives the roll back") {
@@ -269,7 +276,8 @@ TEST_CASE("calibrate: obstacle hits are set aside, the estimate stands") {
   const std::vector<GroundRay> rays = fly(f);
   const EstimateResult e = estimate_mount(rays, wrong_mount(f.mount));
   REQUIRE(e.ok);
-  const double off = static_cast<double>(rays.size() - e.rays_used) / static_cast<double>(rays.size());
+  const double off =
+      static_cast<double>(rays.size() - e.rays_used) / static_cast<double>(rays.size());
   CHECK(off > 0.03);  // most of the 5 % (the near ones, 40 % up from 1.5 m, are within 5 sigma)
   CHECK(off < 0.07);
   CHECK(std::abs(deg_of(e, Param::kKappa) - 12.0) < 4.0 * sigma_deg(e, Param::kKappa));

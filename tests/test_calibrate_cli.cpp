@@ -93,14 +93,28 @@ void check_loads(const std::string& text, double kappa_deg, std::optional<double
   slant::Config c;
   REQUIRE_NOTHROW(slant::apply_config(text, "slant-calibrate output", c));
   CHECK(c.pipeline.mount.kappa_rad * slant::kRadToDeg == Approx(kappa_deg).margin(1e-9));
-  if (roll_deg) CHECK(c.pipeline.mount.roll_rad * slant::kRadToDeg == Approx(*roll_deg).margin(1e-9));
+  if (roll_deg)
+    CHECK(c.pipeline.mount.roll_rad * slant::kRadToDeg == Approx(*roll_deg).margin(1e-9));
+}
+
+// slant-calibrate on a recording with `args`, and with a [mount] of kappa 10.5 / roll 1.0.
+Run calibrate(const std::string& slog, const std::string& args, const std::string& tag) {
+  return run(kCalibrate, "'" + slog + "' " + args, tag);
+}
+std::string wrong(const std::string& tag) {
+  return "--config '" + wrong_config(tag, 10.5, 1.0) + "'";
+}
+
+bool has(const std::string& text, const std::string& part) {
+  return text.find(part) != std::string::npos;
 }
 
 }  // namespace
 
-TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (true 12 / 0): both within 0.1 deg") {
+TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (true 12 / 0): "
+          "both within 0.1 deg") {
   const std::string slog = record("scenarios/calib-flat.toml", "flat");
-  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("flat", 10.5, 1.0) + "'", "flat");
+  const Run r = calibrate(slog, wrong("flat"), "flat");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   CHECK(r.err.empty());
@@ -119,18 +133,19 @@ TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (tr
   CHECK(roll->sigma > 0.005);
   CHECK(roll->sigma < 0.1);
   // 4 deg of sway do not show the lever arm's z; one heading leaves the cross slope unknown.
-  CHECK(r.out.find("# lever_arm_m z not estimated: not observable in this flight") != std::string::npos);
-  CHECK(r.out.find("level toward east (assumed)") != std::string::npos);
-  CHECK(r.out.find("\nlever_arm_m") == std::string::npos);
+  CHECK(has(r.out, "# lever_arm_m z not estimated: not observable in this flight"));
+  CHECK(has(r.out, "level toward east (assumed)"));
+  CHECK_FALSE(has(r.out, "\nlever_arm_m"));
   check_loads(r.out, kappa->value, roll->value);
 }
 
-TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta) the corrections are ~0") {
+TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta) "
+          "the corrections are ~0") {
   const std::string slog = record("scenarios/calib-flat.toml", "true");
-  const Run r = run(kCalibrate, "'" + slog + "'", "true");
+  const Run r = calibrate(slog, "", "true");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
-  CHECK(r.out.find("configured mount from the recording's meta [mount]") != std::string::npos);
+  CHECK(has(r.out, "configured mount from the recording's meta [mount]"));
   const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
   REQUIRE(kappa);
   REQUIRE(roll);
@@ -144,7 +159,7 @@ TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta
   SECTION("a --config without [mount] keeps the recording's mount") {
     const std::string cfg = kOut + "true_nomount.toml";
     spit(cfg, "[boxes]\n");
-    const Run c = run(kCalibrate, "'" + slog + "' --config '" + cfg + "'", "true_nomount");
+    const Run c = calibrate(slog, "--config '" + cfg + "'", "true_nomount");
     INFO(c.out << c.err);
     REQUIRE(c.code == 0);
     const auto k2 = estimate(c.out, "kappa_deg");
@@ -154,16 +169,17 @@ TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta
   }
 }
 
-TEST_CASE("slant-calibrate: level flight at one height: the lever arm and kappa are not observable") {
+TEST_CASE("slant-calibrate: level flight at one height: the lever arm and kappa are "
+          "not observable") {
   const std::string slog = record("scenarios/calib-level.toml", "level");
-  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("level", 10.5, 1.0) + "'", "level");
+  const Run r = calibrate(slog, wrong("level"), "level");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
-  CHECK(r.out.find("# lever_arm_m z not estimated: not observable in this flight") != std::string::npos);
-  CHECK(r.out.find("only through the cosine of the tilt") != std::string::npos);
-  CHECK(r.out.find("# kappa_deg left out: not observable in this flight") != std::string::npos);
-  CHECK(r.out.find("kappa error looks like a shift of the ground's height") != std::string::npos);
-  CHECK(r.out.find("keep the configured 10.500") != std::string::npos);
+  CHECK(has(r.out, "# lever_arm_m z not estimated: not observable in this flight"));
+  CHECK(has(r.out, "only through the cosine of the tilt"));
+  CHECK(has(r.out, "# kappa_deg left out: not observable in this flight"));
+  CHECK(has(r.out, "kappa error looks like a shift of the ground's height"));
+  CHECK(has(r.out, "keep the configured 10.500"));
   CHECK_FALSE(estimate(r.out, "kappa_deg"));
   // The roll shows across the scan line.
   const auto roll = estimate(r.out, "roll_deg");
@@ -173,9 +189,10 @@ TEST_CASE("slant-calibrate: level flight at one height: the lever arm and kappa 
   check_loads(r.out, 12.0, roll->value);
 }
 
-TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): slope, kappa and roll") {
+TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): "
+          "slope, kappa and roll") {
   const std::string slog = record("scenarios/calib-sloped.toml", "sloped");
-  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("sloped", 10.5, 1.0) + "'", "sloped");
+  const Run r = calibrate(slog, wrong("sloped"), "sloped");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
@@ -189,20 +206,20 @@ TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): slop
   CHECK(std::abs(std::stod(m[1]) - 2.0) < 0.1);
   CHECK(std::abs(std::stod(m[1]) - 2.0) < 4.0 * std::stod(m[2]));
 
-  SECTION("--ground level over sloped ground: the fit says the returns do not lie on one level plane") {
-    const Run l = run(kCalibrate, "'" + slog + "' --ground level --config '" + wrong_config("sloped", 10.5, 1.0) + "'",
-                      "sloped_level");
+  SECTION("--ground level over sloped ground: the returns do not lie on one level plane") {
+    const Run l = calibrate(slog, "--ground level " + wrong("sloped"), "sloped_level");
     INFO(l.out << l.err);
     REQUIRE(l.code == 0);
-    CHECK(l.out.find("level toward east (--ground level)") != std::string::npos);
-    CHECK(l.out.find("the ground may not be flat or level") != std::string::npos);
+    CHECK(has(l.out, "level toward east (--ground level)"));
+    CHECK(has(l.out, "the ground may not be flat or level"));
   }
 }
 
-TEST_CASE("slant-calibrate: issue 7 row: calibration-flat (kappa 13.5) with the eval's wrong mount (12.0 / 1.0)") {
+TEST_CASE("slant-calibrate: issue 7 row: calibration-flat (kappa 13.5) with the eval's "
+          "wrong mount (12.0 / 1.0)") {
   const std::string slog = record("scenarios/calibration-flat.toml", "issue7");
-  const Run r = run(kCalibrate, "'" + slog + "' --config '" + kSource + "tools/eval/calibration-wrong-mount.toml'",
-                    "issue7");
+  const std::string config = kSource + "tools/eval/calibration-wrong-mount.toml";
+  const Run r = calibrate(slog, "--config '" + config + "'", "issue7");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
@@ -215,18 +232,20 @@ TEST_CASE("slant-calibrate: issue 7 row: calibration-flat (kappa 13.5) with the 
   CHECK(std::abs(kappa->value - 13.5) < 4.0 * kappa->sigma);
   // The pillars and the rope are obstacle hits, set aside.
   std::smatch m;
-  REQUIRE(std::regex_search(r.out, m, std::regex("# ([0-9]+) returns, ([0-9]+) on the ground plane")));
+  const std::regex counts("# ([0-9]+) returns, ([0-9]+) of them on the ground plane");
+  REQUIRE(std::regex_search(r.out, m, counts));
   CHECK(std::stoll(m[2]) < std::stoll(m[1]));
 }
 
-TEST_CASE("slant-calibrate: a damaged recording: one line per damage, the estimate from what is intact") {
+TEST_CASE("slant-calibrate: a damaged recording: one line per damage, the estimate from "
+          "what is intact") {
   const std::string slog = record("scenarios/calib-flat.toml", "damaged");
   std::string bytes = slurp(slog);
   REQUIRE(bytes.size() > 100000);
   for (std::size_t at : {bytes.size() / 3, bytes.size() * 2 / 3})
     for (std::size_t i = 0; i < 200; ++i) bytes[at + i] = 'U';
   spit(slog, bytes);
-  const Run r = run(kCalibrate, "'" + slog + "' --config '" + wrong_config("damaged", 10.5, 1.0) + "'", "damaged");
+  const Run r = calibrate(slog, wrong("damaged"), "damaged");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   CHECK(count_lines(r.err) == 2);
@@ -250,13 +269,13 @@ TEST_CASE("slant-calibrate: a recording without navigation: exit 1, one line say
         REQUIRE(writer.append(rec.channel, rec.t_ns, rec.payload.data(), rec.payload.size()).ok());
     REQUIRE(writer.close().ok());
   }
-  const Run r = run(kCalibrate, "'" + slog + "'", "nonav");
+  const Run r = calibrate(slog, "", "nonav");
   INFO(r.out << r.err);
   CHECK(r.code == 1);
   CHECK(r.out.empty());
   CHECK(count_lines(r.err) == 1);
-  CHECK(r.err.find("slant-calibrate: " + slog + ": nothing to calibrate from: too few ground returns with navigation") ==
-        0);
+  CHECK(r.err.find("slant-calibrate: " + slog +
+                   ": nothing to calibrate from: too few ground returns with navigation") == 0);
 }
 
 TEST_CASE("slant-calibrate: bad usage exits 2") {
@@ -266,7 +285,7 @@ TEST_CASE("slant-calibrate: bad usage exits 2") {
   CHECK(run(kCalibrate, "x.slog --step-stride 0", "usage_stride").code == 2);
   const Run help = run(kCalibrate, "--help", "usage_help");
   CHECK(help.code == 0);
-  CHECK(help.out.find("--config") != std::string::npos);
+  CHECK(has(help.out, "--config"));
 }
 
 TEST_CASE("slant-calibrate: an unreadable recording or configuration exits 1 with one line") {
@@ -278,7 +297,7 @@ TEST_CASE("slant-calibrate: an unreadable recording or configuration exits 1 wit
 
   const std::string junk = kOut + "junk.slog";
   spit(junk, "this is not a recording\n");
-  const Run bad = run(kCalibrate, "'" + junk + "'", "junk");
+  const Run bad = calibrate(junk, "", "junk");
   CHECK(bad.code == 1);
   CHECK(count_lines(bad.err) == 1);
   CHECK(bad.err.find("slant-calibrate: " + junk) == 0);
@@ -286,7 +305,7 @@ TEST_CASE("slant-calibrate: an unreadable recording or configuration exits 1 wit
   const std::string slog = record("scenarios/calib-flat.toml", "badcfg");
   const std::string cfg = kOut + "badcfg.toml";
   spit(cfg, "[mount]\nkappa_deg = \"twelve\"\n");
-  const Run c = run(kCalibrate, "'" + slog + "' --config '" + cfg + "'", "badcfg");
+  const Run c = calibrate(slog, "--config '" + cfg + "'", "badcfg");
   CHECK(c.code == 1);
   CHECK(count_lines(c.err) == 1);
   CHECK(c.err.find(cfg + ":2") != std::string::npos);

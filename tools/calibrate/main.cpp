@@ -1,7 +1,6 @@
 // slant-calibrate: the mount (kappa, scan-plane roll, lever arm z) from a
 // recording over flat ground, printed as a TOML [mount] table (cli.md).
 #include <cstdio>
-#include <map>
 #include <string>
 
 #include "slant/calibrate/mount_estimator.hpp"
@@ -16,10 +15,17 @@ namespace {
 constexpr int kMaxProblemLines = 20;
 
 bool mount_is_default(const slant::Config& c) {
-  const slant::Config d;
-  const slant::Mount &m = c.pipeline.mount, &dm = d.pipeline.mount;
-  return m.kappa_rad == dm.kappa_rad && m.roll_rad == dm.roll_rad && m.lever_arm_body == dm.lever_arm_body &&
-         m.upside_down == dm.upside_down;
+  const slant::Mount defaults;
+  const slant::Mount& m = c.pipeline.mount;
+  return m.kappa_rad == defaults.kappa_rad && m.roll_rad == defaults.roll_rad &&
+         m.lever_arm_body == defaults.lever_arm_body && m.upside_down == defaults.upside_down;
+}
+
+slant::calibrate::GroundModel ground_model(const std::string& name) {
+  using slant::calibrate::GroundModel;
+  if (name == "level") return GroundModel::kLevel;
+  if (name == "sloped") return GroundModel::kSloped;
+  return GroundModel::kAuto;
 }
 
 }  // namespace
@@ -27,41 +33,50 @@ bool mount_is_default(const slant::Config& c) {
 int main(int argc, char** argv) {
   using namespace slant::calibrate;
   CLI::App app{
-      "slant-calibrate: estimates the scanner's mount (kappa, the scan plane's roll about the centre ray,\n"
-      "and the lever arm's vertical offset where the flight shows it) from a recording over flat ground,\n"
-      "with the navigation's altitude and attitude as the reference. Prints a TOML [mount] table."};
+      "slant-calibrate: estimates the scanner's mount (kappa, the scan plane's roll about the\n"
+      "centre ray, and the lever arm's vertical offset where the flight shows it) from a\n"
+      "recording over flat ground, with the navigation's altitude and attitude as the reference.\n"
+      "Prints a TOML [mount] table; what the flight does not determine is left out, saying why."};
   std::string log_path, config_path;
   std::string ground = "auto";
   bool no_lever = false;
-  CollectOptions sel;
+  CollectOptions collect;
   EstimatorOptions opt;
   double max_angle_deg = 60.0, max_sigma_deg = 0.25;
   app.add_option("log", log_path, "recording (.slog) over flat ground")->required();
   app.add_option("--config", config_path,
-                 "configuration file (TOML); its [mount] is the configured mount, else the recording's");
+                 "configuration file (TOML); its [mount] is the configured mount, "
+                 "else the recording's");
   app.add_option("--ground", ground,
-                 "ground model: level, sloped, or auto (sloped where the flight tells the slopes from the mount)")
+                 "ground model: level, sloped, or auto (sloped where the flight tells the "
+                 "slopes from the mount angles)")
       ->check(CLI::IsMember({"level", "sloped", "auto"}))
       ->capture_default_str();
   app.add_flag("--no-lever", no_lever, "do not estimate the lever arm's z");
-  app.add_option("--step-stride", sel.step_stride, "use every n-th step")->check(CLI::Range(1, 64))->capture_default_str();
-  app.add_option("--max-angle", max_angle_deg, "use steps within this scan angle of the front [deg]")
+  app.add_option("--step-stride", collect.step_stride, "use every n-th step")
+      ->check(CLI::Range(1, 64))
+      ->capture_default_str();
+  app.add_option("--max-angle", max_angle_deg,
+                 "use steps within this scan angle of the front [deg]")
       ->check(CLI::Range(1.0, 135.0))
       ->capture_default_str();
-  app.add_option("--block-scans", opt.scans_per_block, "consecutive scans taken as one independent block")
+  app.add_option("--block-scans", opt.scans_per_block,
+                 "consecutive scans whose errors count as correlated (one block)")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
-  app.add_option("--max-sigma-deg", max_sigma_deg, "an angle less certain than this is not observable [deg]")
+  app.add_option("--max-sigma-deg", max_sigma_deg,
+                 "an angle less certain than this is not observable [deg]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  app.add_option("--max-sigma-m", opt.max_lever_sigma_m, "a lever z less certain than this is not observable [m]")
+  app.add_option("--max-sigma-m", opt.max_lever_sigma_m,
+                 "a lever arm z less certain than this is not observable [m]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   if (const auto rc = slant::parse_command_line(app, argc, argv)) return *rc;
-  sel.max_scan_angle_rad = max_angle_deg * slant::kDegToRad;
+  collect.max_scan_angle_rad = max_angle_deg * slant::kDegToRad;
   opt.max_angle_sigma_rad = max_sigma_deg * slant::kDegToRad;
   opt.estimate_lever_z = !no_lever;
-  opt.ground = ground == "level" ? GroundModel::kLevel : ground == "sloped" ? GroundModel::kSloped : GroundModel::kAuto;
+  opt.ground = ground_model(ground);
 
   slant::slog::Reader reader;
   const slant::slog::OpenStatus opened = reader.open(log_path);
@@ -92,16 +107,19 @@ int main(int argc, char** argv) {
   }
 
   int problems = 0;
-  const RayCollection rays = collect_ground_rays(reader, config, sel, [&](const std::string& line) {
-    if (++problems <= kMaxProblemLines) std::fprintf(stderr, "slant-calibrate: %s: %s\n", log_path.c_str(), line.c_str());
-  });
+  const auto on_problem = [&](const std::string& line) {
+    if (++problems <= kMaxProblemLines)
+      std::fprintf(stderr, "slant-calibrate: %s: %s\n", log_path.c_str(), line.c_str());
+  };
+  const RayCollection rays = collect_ground_rays(reader, config, collect, on_problem);
   if (problems > kMaxProblemLines)
     std::fprintf(stderr, "slant-calibrate: %s: %d more problems not shown\n", log_path.c_str(),
                  problems - kMaxProblemLines);
 
   const EstimateResult est = estimate_mount(rays.rays, config.pipeline.mount, opt);
   if (!est.ok) {
-    std::fprintf(stderr, "slant-calibrate: %s: nothing to calibrate from: %s\n", log_path.c_str(), est.message.c_str());
+    std::fprintf(stderr, "slant-calibrate: %s: nothing to calibrate from: %s\n", log_path.c_str(),
+                 est.message.c_str());
     return 1;
   }
   ReportInput in;

@@ -47,7 +47,8 @@ class RayDerivatives {
       return std::make_unique<RayTable>(p);
     };
     const double h = kDerivativeStep_rad;
-    const auto base = table(0, 0), kp = table(h, 0), km = table(-h, 0), rp = table(0, h), rm = table(0, -h);
+    const auto base = table(0, 0), kp = table(h, 0), km = table(-h, 0);
+    const auto rp = table(0, h), rm = table(0, -h);
     for (int s = 0; s < kMaxSteps; ++s) {
       const auto i = static_cast<std::size_t>(s);
       d_[i] = base->direction_body(s);
@@ -76,6 +77,7 @@ struct Problem {
   const EstimatorOptions& opt;
   double n_ref = 0.0, e_ref = 0.0;
   std::vector<int> block;  // per ray
+  std::vector<Eigen::Matrix3d> rot;  // per ray: R_ned_body
   int blocks = 0;
   // Scratch, sized once.
   std::vector<double> res;    // residual / expected sigma of the ray
@@ -102,18 +104,20 @@ void evaluate(Problem& p, const Vec6& x) {
   const Mount m = mount_of(x, p.configured);
   p.tables->compute(m);
   const RayDerivatives& t = *p.tables;
-  const double d0 = x[col(Param::kGroundD)], sn = x[col(Param::kSlopeN)], se = x[col(Param::kSlopeE)];
+  const double d0 = x[col(Param::kGroundD)];
+  const double sn = x[col(Param::kSlopeN)], se = x[col(Param::kSlopeE)];
   const Eigen::Vector3d g(-sn, -se, 1.0);  // d residual / d point
   for (std::size_t i = 0; i < p.rays.size(); ++i) {
     const GroundRay& r = p.rays[i];
-    const Eigen::Matrix3d rot = r.q_ned_body.toRotationMatrix();
+    const Eigen::Matrix3d& rot = p.rot[i];
     const Eigen::Vector3d pt = point_ned(r, rot, m, t);
     const double dn = pt.x() - p.n_ref, de = pt.y() - p.e_ref;
     // Expected error of the return's height: range noise, and the attitude
     // error times the horizontal distance (the lever that turns it into height).
     const double reach_m = (pt - r.p_ned).head<2>().norm();
-    const double sigma = std::sqrt(p.opt.range_sigma_m * p.opt.range_sigma_m +
-                                   reach_m * reach_m * p.opt.attitude_sigma_rad * p.opt.attitude_sigma_rad);
+    const double range_part = p.opt.range_sigma_m;
+    const double attitude_part = reach_m * p.opt.attitude_sigma_rad;
+    const double sigma = std::sqrt(range_part * range_part + attitude_part * attitude_part);
     p.res_m[i] = pt.z() - (d0 + sn * dn + se * de);
     p.res[i] = p.res_m[i] / sigma;
     Vec6& j = p.jac[i];
@@ -153,28 +157,30 @@ Influence influence(double r, double scale, const EstimatorOptions& o) {
 // through the eigenvalues of its Jacobi-scaled form (a null direction gives a
 // huge variance rather than a failure). Fixed rows/columns stay zero.
 Mat6 free_inverse(const Mat6& a, const Free& free) {
-  std::array<int, kParamCount> map{};
+  std::array<int, kParamCount> map_storage{};
   int k = 0;
   for (int i = 0; i < kParamCount; ++i)
-    if (free[static_cast<std::size_t>(i)]) map[static_cast<std::size_t>(k++)] = i;
+    if (free[static_cast<std::size_t>(i)]) map_storage[static_cast<std::size_t>(k++)] = i;
+  const auto map = [&](int i) { return map_storage[static_cast<std::size_t>(i)]; };
   Eigen::MatrixXd sub(k, k);
   Eigen::VectorXd s(k);
   for (int i = 0; i < k; ++i) {
-    const double aii = a(map[static_cast<std::size_t>(i)], map[static_cast<std::size_t>(i)]);
+    const double aii = a(map(i), map(i));
     s[i] = aii > 0.0 ? 1.0 / std::sqrt(aii) : 1.0;
   }
   for (int i = 0; i < k; ++i)
     for (int j = 0; j < k; ++j)
-      sub(i, j) = s[i] * s[j] * a(map[static_cast<std::size_t>(i)], map[static_cast<std::size_t>(j)]);
+      sub(i, j) = s[i] * s[j] * a(map(i), map(j));
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(sub);
   Eigen::VectorXd lambda = eig.eigenvalues();
   const double floor = std::max(1e-300, 1e-15 * lambda.cwiseAbs().maxCoeff());
   for (int i = 0; i < k; ++i) lambda[i] = 1.0 / std::max(lambda[i], floor);
+  const Eigen::MatrixXd& v = eig.eigenvectors();
   const Eigen::MatrixXd inv_sub =
-      s.asDiagonal() * eig.eigenvectors() * lambda.asDiagonal() * eig.eigenvectors().transpose() * s.asDiagonal();
+      s.asDiagonal() * v * lambda.asDiagonal() * v.transpose() * s.asDiagonal();
   Mat6 inv = Mat6::Zero();
   for (int i = 0; i < k; ++i)
-    for (int j = 0; j < k; ++j) inv(map[static_cast<std::size_t>(i)], map[static_cast<std::size_t>(j)]) = inv_sub(i, j);
+    for (int j = 0; j < k; ++j) inv(map(i), map(j)) = inv_sub(i, j);
   return inv;
 }
 
@@ -322,7 +328,8 @@ double sigma_of(const Fit& f, int i) {
 }
 
 // The free parameter most correlated with i (from the model covariance: geometry).
-int most_correlated(const Fit& f, const Free& free, int i, double& corr, const Free* among = nullptr) {
+int most_correlated(const Fit& f, const Free& free, int i, double& corr,
+                    const Free* among = nullptr) {
   int best = -1;
   corr = 0.0;
   for (int j = 0; j < kParamCount; ++j) {
@@ -387,13 +394,16 @@ EstimateResult estimate_mount(const std::vector<GroundRay>& rays, const Mount& c
   p.blocks = rays.empty() ? 0 : static_cast<int>((last_scan - first_scan) / per_block) + 1;
   out.blocks = p.blocks;
   if (static_cast<int>(rays.size()) < options.min_rays || scans < options.min_scans) {
-    out.message = "too few ground returns with navigation (" + std::to_string(rays.size()) + " rays in " +
-                  std::to_string(scans) + " scans; at least " + std::to_string(options.min_rays) + " in " +
-                  std::to_string(options.min_scans) + " needed)";
+    out.message = "too few ground returns with navigation (" + std::to_string(rays.size()) +
+                  " rays in " + std::to_string(scans) + " scans; at least " +
+                  std::to_string(options.min_rays) + " in " + std::to_string(options.min_scans) +
+                  " needed)";
     return out;
   }
   p.res.resize(rays.size());
   p.res_m.resize(rays.size());
+  p.rot.resize(rays.size());
+  for (std::size_t i = 0; i < rays.size(); ++i) p.rot[i] = rays[i].q_ned_body.toRotationMatrix();
   p.jac.resize(rays.size());
   p.abs_res.reserve(rays.size());
 
@@ -407,7 +417,7 @@ EstimateResult estimate_mount(const std::vector<GroundRay>& rays, const Mount& c
     std::vector<double> z(rays.size());
     double sum_n = 0.0, sum_e = 0.0;
     for (std::size_t i = 0; i < rays.size(); ++i) {
-      const Eigen::Vector3d pt = point_ned(rays[i], rays[i].q_ned_body.toRotationMatrix(), configured, *p.tables);
+      const Eigen::Vector3d pt = point_ned(rays[i], p.rot[i], configured, *p.tables);
       z[i] = pt.z();
       sum_n += pt.x();
       sum_e += pt.y();
@@ -505,7 +515,8 @@ EstimateResult estimate_mount(const std::vector<GroundRay>& rays, const Mount& c
     const Eigen::Matrix3d rot = r.q_ned_body.toRotationMatrix();
     const double tilt = std::acos(std::clamp(rot(2, 2), -1.0, 1.0));
     const double pitch = std::asin(std::clamp(-rot(2, 0), -1.0, 1.0));
-    const double ground = f.x[col(Param::kGroundD)] + f.x[col(Param::kSlopeN)] * (r.p_ned.x() - p.n_ref) +
+    const double ground = f.x[col(Param::kGroundD)] +
+                          f.x[col(Param::kSlopeN)] * (r.p_ned.x() - p.n_ref) +
                           f.x[col(Param::kSlopeE)] * (r.p_ned.y() - p.e_ref);
     const double h = ground - r.p_ned.z();
     if (first) {

@@ -68,7 +68,8 @@ class Collector : private hokuyo::ScipListener {
       if (r.scan != prev) ++kept;
       prev = r.scan;
     }
-    const std::uint64_t accounted = static_cast<std::uint64_t>(kept) + c.scans_without_returns + c.scans_without_nav + c.scans_turning;
+    const std::uint64_t accounted = static_cast<std::uint64_t>(kept) + c.scans_without_returns +
+                                    c.scans_without_nav + c.scans_turning;
     c.scans_thinned = c.scans > accounted ? c.scans - accounted : 0;
     return std::move(out_);
   }
@@ -96,7 +97,8 @@ class Collector : private hokuyo::ScipListener {
       const std::uint32_t mm = s.range_mm[static_cast<std::size_t>(i)];
       if (mm < kMinValidRangeMm) continue;
       const double range_m = mm * 1e-3;
-      if (range_m > config_.pipeline.max_range_m || config_.pipeline.self_hit.masks(step, range_m)) continue;
+      if (range_m > config_.pipeline.max_range_m) continue;
+      if (config_.pipeline.self_hit.masks(step, range_m)) continue;
       const std::int64_t t = t_step0 + step * s.step_period_ns;
       p.rays[static_cast<std::size_t>(p.n++)] = Candidate{step, range_m, t};
       p.t_last_ns = std::max(p.t_last_ns, t);
@@ -105,10 +107,12 @@ class Collector : private hokuyo::ScipListener {
   void on_reply(const hokuyo::ScipReplyInfo&, const hokuyo::ScipReplyLines&) override {}
   void on_error(const hokuyo::ScipError& e) override {
     if (!e.rejected || !on_problem_) return;
-    const std::string_view cmd = hokuyo::command_name(e.command), why = hokuyo::reason_name(e.reason);
+    const std::string_view cmd = hokuyo::command_name(e.command);
+    const std::string_view why = hokuyo::reason_name(e.reason);
     char line[200];
-    std::snprintf(line, sizeof line, "scanner stream byte %" PRIu64 ": %.*s reply rejected: %.*s", e.offset,
-                  static_cast<int>(cmd.size()), cmd.data(), static_cast<int>(why.size()), why.data());
+    std::snprintf(line, sizeof line, "scanner stream byte %" PRIu64 ": %.*s reply rejected: %.*s",
+                  e.offset, static_cast<int>(cmd.size()), cmd.data(), static_cast<int>(why.size()),
+                  why.data());
     on_problem_(line);
   }
 
@@ -183,8 +187,8 @@ class Collector : private hokuyo::ScipListener {
 
 }  // namespace
 
-RayCollection collect_ground_rays(slog::Reader& reader, const Config& config, const CollectOptions& options,
-                                  const ProblemHandler& on_problem) {
+RayCollection collect_ground_rays(slog::Reader& reader, const Config& config,
+                                  const CollectOptions& options, const ProblemHandler& on_problem) {
   auto collector = std::make_unique<Collector>(config, options, on_problem);
   reader.rewind();
   slog::Record rec;

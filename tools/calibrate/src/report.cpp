@@ -10,12 +10,15 @@ namespace {
 
 std::string format(const char* fmt, ...) __attribute__((format(printf, 1, 2)));
 std::string format(const char* fmt, ...) {
-  char buf[1024];
-  va_list args;
+  va_list args, again;
   va_start(args, fmt);
-  std::vsnprintf(buf, sizeof buf, fmt, args);
+  va_copy(again, args);
+  const int n = std::vsnprintf(nullptr, 0, fmt, args);
   va_end(args);
-  return buf;
+  std::string out(n > 0 ? static_cast<std::size_t>(n) : 0, '\0');
+  if (n > 0) std::vsnprintf(out.data(), out.size() + 1, fmt, again);
+  va_end(again);
+  return out;
 }
 
 // Correlation from which two parameters count as twins the flight cannot tell apart.
@@ -37,92 +40,108 @@ const char* param_words(Param p) {
   return "?";
 }
 
-// An uncertainty of something the flight does not determine: digits only where they mean something.
+// The uncertainty of something the flight does not determine: no false digits.
 std::string loose(double v) { return v >= 10.0 ? format("%.0f", v) : format("%.2f", v); }
 
-std::string vec3(const Eigen::Vector3d& v) { return format("[%.3f, %.3f, %.3f]", v.x(), v.y(), v.z()); }
+std::string vec3(const Eigen::Vector3d& v) {
+  return format("[%.3f, %.3f, %.3f]", v.x(), v.y(), v.z());
+}
 
 }  // namespace
 
 std::string why_not_observable(Param p, const EstimateResult& e) {
   const ParamResult& r = e[p];
   const double c = std::abs(r.correlation);
-  const bool slope_partner = r.entangled_with == Param::kSlopeN || r.entangled_with == Param::kSlopeE;
+  const Param twin = r.entangled_with;
+  const bool slope_twin = twin == Param::kSlopeN || twin == Param::kSlopeE;
   // Not a twin of another parameter: the returns scatter too much about the plane.
   if (c < kTwinCorrelation && p != Param::kSlopeN && p != Param::kSlopeE)
     return format(
         "the returns scatter too much about one ground plane for it (residual %.3f m rms; its "
-        "strongest correlation, with %s, is only %.2f): the ground may not be flat or level (see "
-        "--ground), or the navigation is noisy",
-        e.residual_rms_m, param_words(r.entangled_with), c);
+        "strongest correlation, with %s, is only %.2f): the ground may not be flat or level "
+        "(see --ground), or the navigation is noisy",
+        e.residual_rms_m, param_words(twin), c);
   switch (p) {
     case Param::kLeverZ:
       return format(
-          "a vertical offset of the scanner shows only through the cosine of the tilt, and the tilt "
-          "stayed within %.1f deg, so it looks like a shift of %s (correlation %.3f); it needs tilts of "
-          "tens of degrees over flat ground",
-          deg(e.max_tilt_rad), param_words(r.entangled_with), c);
+          "a vertical offset of the scanner shows only through the cosine of the tilt, and the "
+          "tilt stayed within %.1f deg, so it looks like a shift of %s (correlation %.3f); it "
+          "needs tilts of tens of degrees over flat ground",
+          deg(e.max_tilt_rad), param_words(twin), c);
     case Param::kKappa:
-      if (slope_partner)
+      if (slope_twin)
         return format(
-            "it cannot be told apart from %s on this flight (correlation %.3f): fly at several heights, "
-            "or use --ground level over level ground",
-            param_words(r.entangled_with), c);
+            "it cannot be told apart from %s on this flight (correlation %.3f): fly at several "
+            "heights, or use --ground level over level ground",
+            param_words(twin), c);
       return format(
-          "height and pitch hardly changed (height %.1f to %.1f m, pitch %.1f to %.1f deg), so a kappa "
-          "error looks like a shift of %s (correlation %.3f): fly over the flat ground at several "
-          "heights or with pitch changes",
+          "height and pitch hardly changed (height %.1f to %.1f m, pitch %.1f to %.1f deg), so a "
+          "kappa error looks like a shift of %s (correlation %.3f): fly over the flat ground at "
+          "several heights or with pitch changes",
           e.height_min_m, e.height_max_m, deg(e.pitch_min_rad), deg(e.pitch_max_rad),
-          param_words(r.entangled_with), c);
+          param_words(twin), c);
     case Param::kRoll:
-      if (slope_partner)
+      if (slope_twin)
         return format(
-            "on one straight line a mount roll looks like %s (correlation %.3f): fly the line both "
-            "ways or a parallel line, or use --ground level over level ground",
-            param_words(r.entangled_with), c);
-      return format("its effect on the ground returns is that of %s (correlation %.3f)",
-                    param_words(r.entangled_with), c);
+            "on one straight line a mount roll looks like %s (correlation %.3f): fly the line "
+            "both ways or a parallel line, or use --ground level over level ground",
+            param_words(twin), c);
+      break;
     case Param::kSlopeN:
     case Param::kSlopeE:
       return format(
           "this flight cannot tell it from %s (correlation %.3f), so the ground is taken as level "
           "that way; if the field slopes, %s is off by that slope (fly the line both ways or a "
           "parallel line to estimate it)",
-          param_words(r.entangled_with), c, param_words(r.entangled_with));
+          param_words(twin), c, param_words(twin));
     case Param::kGroundD:
       break;
   }
   return format("its effect on the ground returns is that of %s (correlation %.3f)",
-                param_words(r.entangled_with), c);
+                param_words(twin), c);
 }
 
 std::string format_report(const ReportInput& in) {
   const EstimateResult& e = *in.estimate;
   const RayCounters& c = *in.counters;
   const Mount& cfg = in.configured->pipeline.mount;
-  const SelfHitMask& hit = in.configured->pipeline.self_hit;
   std::string o;
 
   // What went in.
-  o += format("# slant-calibrate %s: %lld scans over the ground used of %llu in the recording",
-              in.log_name.c_str(), static_cast<long long>(e.scans), static_cast<unsigned long long>(c.scans));
-  if (c.scans_without_nav) o += format(", %llu without navigation", static_cast<unsigned long long>(c.scans_without_nav));
-  if (c.scans_turning) o += format(", %llu turning within the sweep", static_cast<unsigned long long>(c.scans_turning));
-  if (c.scans_without_returns)
-    o += format(", %llu without returns", static_cast<unsigned long long>(c.scans_without_returns));
-  if (c.scans_thinned) o += format(", %llu thinned out (every %d. kept)", static_cast<unsigned long long>(c.scans_thinned), c.scan_stride);
+  o += format("# slant-calibrate %s: %lld of %llu scans used", in.log_name.c_str(),
+              static_cast<long long>(e.scans), static_cast<unsigned long long>(c.scans));
+  const auto skipped = [&](std::uint64_t n, const char* why) {
+    if (n) o += format(", %llu %s", static_cast<unsigned long long>(n), why);
+  };
+  skipped(c.scans_without_nav, "without navigation");
+  skipped(c.scans_turning, "turning within the sweep");
+  skipped(c.scans_without_returns, "without ground returns");
+  if (c.scans_thinned)
+    o += format(", %llu thinned out (every %d. kept)",
+                static_cast<unsigned long long>(c.scans_thinned), c.scan_stride);
   o += "\n";
-  o += format("# %zu returns, %zu on the ground plane (the rest set aside as off it), residual %.3f m rms; "
-              "uncertainties over %d blocks of %d scans\n",
-              e.rays, e.rays_used, e.residual_rms_m, e.blocks, in.options->scans_per_block);
-  o += format("# flight: height %.1f to %.1f m above the fitted ground, pitch %.1f to %.1f deg, tilt up to %.1f deg\n",
-              e.height_min_m, e.height_max_m, deg(e.pitch_min_rad), deg(e.pitch_max_rad), deg(e.max_tilt_rad));
-  if (!e.converged) o += format("# warning: the fit did not converge in %d iterations\n", e.iterations);
+  o += format("# %zu returns, %zu of them on the ground plane, residual %.3f m rms\n", e.rays,
+              e.rays_used, e.residual_rms_m);
+  const ParamResult& k = e[Param::kKappa];
+  o += format("# uncertainties (1 sigma) from the scatter of %d blocks of %d scans", e.blocks,
+              in.options->scans_per_block);
+  if (k.state == ParamState::kEstimated && k.sigma_per_ray > 0.0)
+    o += format(" (the navigation's attitude error is common to a scan: kappa's is %.1f times "
+                "the per-ray figure)",
+                k.sigma / k.sigma_per_ray);
+  o += "\n";
+  o += format("# flight: height %.1f to %.1f m above the fitted ground, pitch %.1f to %.1f deg, "
+              "tilt up to %.1f deg\n",
+              e.height_min_m, e.height_max_m, deg(e.pitch_min_rad), deg(e.pitch_max_rad),
+              deg(e.max_tilt_rad));
+  if (!e.converged)
+    o += format("# warning: the fit did not settle in %d iterations\n", e.iterations);
   o += "# configured mount from " + in.mount_source + "\n";
 
   // The ground plane (a nuisance, but it says what was assumed).
   const ParamResult& d0 = e[Param::kGroundD];
-  o += format("# ground: plane at d = %.3f m (±%.3f) at n %.1f, e %.1f", d0.value, d0.sigma, e.n_ref, e.e_ref);
+  o += format("# ground: plane at d = %.3f m (±%.3f) at n %.1f, e %.1f", d0.value, d0.sigma,
+              e.n_ref, e.e_ref);
   for (Param s : {Param::kSlopeN, Param::kSlopeE}) {
     const ParamResult& r = e[s];
     const char* toward = s == Param::kSlopeN ? "north" : "east";
@@ -139,53 +158,52 @@ std::string format_report(const ReportInput& in) {
       o += std::string("#   ") + param_words(s) + ": " + why_not_observable(s, e) + "\n";
   }
 
-  o += "# paste into the [mount] table of the configuration (keys not listed keep their values)\n";
+  // The table: estimates, and what the configured mount has beyond the
+  // defaults (so that a configuration that takes its mount from the recording
+  // loses nothing when this table is pasted in).
+  o += "# set these keys in the [mount] table of the configuration\n";
   o += "[mount]\n";
-  const ParamResult& k = e[Param::kKappa];
   if (k.state == ParamState::kEstimated) {
-    o += format("kappa_deg = %.3f  # ±%.3f, configured %.3f\n", deg(k.value), deg(k.sigma), deg(cfg.kappa_rad));
+    o += format("kappa_deg = %.3f  # ±%.3f, configured %.3f\n", deg(k.value), deg(k.sigma),
+                deg(cfg.kappa_rad));
   } else {
-    o += format("# kappa_deg left out: not observable in this flight (±%s deg): %s; keep the configured %.3f\n",
-                loose(deg(k.sigma)).c_str(), why_not_observable(Param::kKappa, e).c_str(), deg(cfg.kappa_rad));
+    o += format("# kappa_deg left out: not observable in this flight (±%s deg): %s; "
+                "keep the configured %.3f\n",
+                loose(deg(k.sigma)).c_str(), why_not_observable(Param::kKappa, e).c_str(),
+                deg(cfg.kappa_rad));
   }
   const ParamResult& r = e[Param::kRoll];
   if (r.state == ParamState::kEstimated) {
-    o += format("roll_deg = %.3f  # ±%.3f, configured %.3f", deg(r.value), deg(r.sigma), deg(cfg.roll_rad));
-    if (e[Param::kSlopeE].state != ParamState::kEstimated && e[Param::kSlopeN].state != ParamState::kEstimated)
-      o += "; assumes level ground";
-    else if (e[Param::kSlopeE].state == ParamState::kAssumedLevel)
-      o += "; assumes no cross slope";
+    o += format("roll_deg = %.3f  # ±%.3f, configured %.3f", deg(r.value), deg(r.sigma),
+                deg(cfg.roll_rad));
+    const bool n_level = e[Param::kSlopeN].state != ParamState::kEstimated;
+    const bool e_level = e[Param::kSlopeE].state != ParamState::kEstimated;
+    if (n_level && e_level) o += "; assumes level ground";
+    else if (e_level) o += "; assumes no cross slope";
     o += "\n";
   } else {
-    o += format("# roll_deg left out: not observable in this flight (±%s deg): %s; keep the configured %.3f\n",
-                loose(deg(r.sigma)).c_str(), why_not_observable(Param::kRoll, e).c_str(), deg(cfg.roll_rad));
+    o += format("# roll_deg left out: not observable in this flight (±%s deg): %s; "
+                "keep the configured %.3f\n",
+                loose(deg(r.sigma)).c_str(), why_not_observable(Param::kRoll, e).c_str(),
+                deg(cfg.roll_rad));
   }
   const ParamResult& lz = e[Param::kLeverZ];
   const bool arm_configured = !cfg.lever_arm_body.isZero(0.0);
   if (lz.state == ParamState::kEstimated) {
     Eigen::Vector3d arm = cfg.lever_arm_body;
     arm.z() = lz.value;
-    o += format("lever_arm_m = %s  # z ±%.3f, configured %s (x and y as configured)\n", vec3(arm).c_str(),
-                lz.sigma, vec3(cfg.lever_arm_body).c_str());
-  } else if (lz.state == ParamState::kNotObservable) {
-    if (arm_configured) o += format("lever_arm_m = %s  # as configured\n", vec3(cfg.lever_arm_body).c_str());
-    o += format("# lever_arm_m z not estimated: not observable in this flight (±%s m): %s; keep the configured %.3f\n",
-                loose(lz.sigma).c_str(), why_not_observable(Param::kLeverZ, e).c_str(), cfg.lever_arm_body.z());
-  } else if (arm_configured) {
-    o += format("lever_arm_m = %s  # as configured (not estimated: --no-lever)\n", vec3(cfg.lever_arm_body).c_str());
+    o += format("lever_arm_m = %s  # z ±%.3f, configured %s (x and y as configured)\n",
+                vec3(arm).c_str(), lz.sigma, vec3(cfg.lever_arm_body).c_str());
+  } else {
+    if (arm_configured)
+      o += format("lever_arm_m = %s  # as configured\n", vec3(cfg.lever_arm_body).c_str());
+    if (lz.state == ParamState::kNotObservable)
+      o += format("# lever_arm_m z not estimated: not observable in this flight (±%s m): %s; "
+                  "keep the configured %.3f\n",
+                  loose(lz.sigma).c_str(), why_not_observable(Param::kLeverZ, e).c_str(),
+                  cfg.lever_arm_body.z());
   }
   if (cfg.upside_down) o += "upside_down = true  # as configured\n";
-  const SelfHitMask defaults;
-  if (hit.min_range_m != defaults.min_range_m)
-    o += format("self_hit_min_range_m = %.3f  # as configured\n", hit.min_range_m);
-  if (hit.n_intervals > 0) {
-    o += "self_hit_steps = [";
-    for (int i = 0; i < hit.n_intervals; ++i) {
-      const auto& iv = hit.step_intervals[static_cast<std::size_t>(i)];
-      o += format("%s[%d, %d]", i ? ", " : "", iv[0], iv[1]);
-    }
-    o += "]  # as configured\n";
-  }
   return o;
 }
 

@@ -92,7 +92,8 @@ enum class ParamState : std::uint8_t {
 struct ParamResult {
   ParamState state = ParamState::kNotRequested;
   double value = 0.0;        // estimate (or the configured / assumed value)
-  double sigma = 0.0;        // 1-sigma, cluster-robust; for an unobservable one: what it was when free
+  // 1-sigma, cluster-robust (for one not observable: what it was while free).
+  double sigma = 0.0;
   double sigma_per_ray = 0.0;  // 1-sigma if every ray were independent (for comparison)
   Param entangled_with = Param::kGroundD;  // the parameter it could not be told apart from
   double correlation = 0.0;                // ... and their correlation at that point
