@@ -260,6 +260,7 @@ void BM_FlatCost(benchmark::State& state) {
     last.reserve(static_cast<std::size_t>(minute));
     std::int64_t index = 0;
     int max_boxes = 0;
+    double first_boxes = 0, last_boxes = 0;  // boxes alive, summed over each minute
     FlightEvent e;
     while (stream.next(e)) {
       if (e.kind == FlightEvent::Kind::kNav) {
@@ -271,8 +272,14 @@ void BM_FlatCost(benchmark::State& state) {
       const slant::ScanResult& r = pipeline->process(stream.scan(), *nav);
       const double t1 = thread_cpu_us();
       benchmark::DoNotOptimize(&r);
-      if (index < minute) first.push_back(t1 - t0);
-      if (index >= total - minute) last.push_back(t1 - t0);
+      if (index < minute) {
+        first.push_back(t1 - t0);
+        first_boxes += pipeline->boxes().size();
+      }
+      if (index >= total - minute) {
+        last.push_back(t1 - t0);
+        last_boxes += pipeline->boxes().size();
+      }
       max_boxes = std::max(max_boxes, pipeline->boxes().size());
       ++index;
     }
@@ -285,6 +292,10 @@ void BM_FlatCost(benchmark::State& state) {
     state.counters["last_min_median_us"] = b.median_us;
     state.counters["ratio_mean"] = a.mean_us > 0 ? b.mean_us / a.mean_us : 0.0;
     state.counters["ratio_median"] = a.median_us > 0 ? b.median_us / a.median_us : 0.0;
+    state.counters["first_min_p99_us"] = a.p99_us;
+    state.counters["last_min_p99_us"] = b.p99_us;
+    state.counters["first_min_boxes"] = first_boxes / static_cast<double>(std::max<std::size_t>(1, first.size()));
+    state.counters["last_min_boxes"] = last_boxes / static_cast<double>(std::max<std::size_t>(1, last.size()));
     state.counters["max_boxes"] = max_boxes;
     state.counters["boxes_created"] = static_cast<double>(pipeline->boxes().boxes_created());
     state.counters["boxes_retired"] = static_cast<double>(pipeline->boxes().boxes_retired());

@@ -72,6 +72,9 @@ def main(argv):
             "<= 1.2x", fc["ratio_mean"] <= 1.2)
         add("  same, median", f"{fc['ratio_median']:.2f}x ({fc['first_min_median_us']:.1f} -> "
             f"{fc['last_min_median_us']:.1f} us)")
+        add("  same, p99", f"{fc['first_min_p99_us']:.1f} -> {fc['last_min_p99_us']:.1f} us")
+        add("  boxes alive on average, first / last minute",
+            f"{fc['first_min_boxes']:.0f} / {fc['last_min_boxes']:.0f}")
         add("  boxes: most alive at once / created / retired",
             f"{fc['max_boxes']:.0f} / {fc['boxes_created']:.0f} / {fc['boxes_retired']:.0f}")
     s = runs.get("BM_ScipDecode")
