@@ -143,6 +143,7 @@ TEST_CASE("calibrate: paper-level attitude noise, sway and height steps: kappa a
     INFO("seed " << seed << ": kappa " << deg_of(e, Param::kKappa) << " +- "
                  << sigma_deg(e, Param::kKappa) << ", roll " << deg_of(e, Param::kRoll) << " +- "
                  << sigma_deg(e, Param::kRoll));
+    CHECK(e.converged);
     REQUIRE(e[Param::kKappa].state == ParamState::kEstimated);
     REQUIRE(e[Param::kRoll].state == ParamState::kEstimated);
     CHECK(std::abs(deg_of(e, Param::kKappa) - 12.0) < 4.0 * sigma_deg(e, Param::kKappa));
@@ -203,6 +204,7 @@ TEST_CASE("calibrate: level flight at one height leaves kappa and the lever arm 
   f.range_sigma_m = 0.01;
   const EstimateResult e = estimate_mount(fly(f), wrong_mount(f.mount));
   REQUIRE(e.ok);
+  CHECK(e.converged);
   CHECK(e[Param::kKappa].state == ParamState::kNotObservable);
   CHECK(e[Param::kKappa].entangled_with == Param::kGroundD);
   CHECK(std::abs(e[Param::kKappa].correlation) > 0.95);
