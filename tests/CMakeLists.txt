@@ -149,6 +149,17 @@ slantd_cli_test(sim_uses_the_scenario_mount 0 "kappa_deg = 6$"
                 --sim ${PROJECT_SOURCE_DIR}/scenarios/kappa6-2m.toml --print-config)
 slantd_cli_test(print_config_round_trips 0 "^fifo_priority = 50$"
                 --config ${PROJECT_SOURCE_DIR}/apps/slantd/slantd.toml --print-config)
+# [realtime] asked for, the rights not there: one clear line each, and slantd runs on.
+add_test(NAME slantd_cli:realtime_without_rights_says_so
+         COMMAND sh -c "out=$(prlimit --rtprio=0 --memlock=65536 \
+                          setpriv --bounding-set=-sys_nice,-ipc_lock $<TARGET_FILE:slantd> \
+                          --sim ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml --duration 1 --quiet \
+                          --config ${PROJECT_SOURCE_DIR}/apps/slantd/slantd.toml 2>&1); rc=$?; \
+                          echo \"$out\"; [ $rc -eq 0 ] && \
+                          echo \"$out\" | grep -q 'SCHED_FIFO priority 50 not set: Operation not permitted' && \
+                          echo \"$out\" | grep -q 'mlockall failed' && \
+                          echo \"$out\" | grep -q 'summary: '")
+set_tests_properties(slantd_cli:realtime_without_rights_says_so PROPERTIES TIMEOUT 30)
 # make install into a temporary prefix; a consumer project finds slant::core there.
 add_test(NAME slantd_install_find_package
          COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_install.py

@@ -82,9 +82,10 @@ REALTIME = "[realtime]\nfifo_priority = 20\n"
 # apps/slantd/README.md); a shared, loaded 2-core CI machine stalls even SCHED_FIFO
 # threads for 30-90 ms now and then (cyclictest shows the same stalls there), each
 # costing one to three 25 ms deadlines. What the daemon itself costs is checked apart:
-# the CPU time of its worst cycle.
+# the CPU time of its cycles (p99: a virtual CPU taken away by the host shows up as
+# thread CPU time too, in the odd single cycle).
 MAX_MISSED_FRACTION = 0.02
-MAX_CYCLE_CPU_MS = 10.0  # 40 % of the period, the worst cycle incl. catching up on queued scans
+MAX_CYCLE_CPU_P99_MS = 5.0  # 20 % of the period
 
 
 class Dialect:
@@ -262,9 +263,11 @@ def summary_numbers(text):
     m = re.search(r"summary: (\d+) cycles in ([\d.]+) s, (\d+) deadline misses", text)
     if m:
         s["cycles"], s["seconds"], s["missed"] = int(m[1]), float(m[2]), int(m[3])
-    m = re.search(r"worst cycle ([\d.]+) ms \(CPU: worst ([\d.]+) ms, mean ([\d.]+) ms\)", text)
+    m = re.search(r"worst cycle ([\d.]+) ms \(CPU: mean ([\d.]+) ms, p99 ([\d.]+) ms, "
+                  r"worst ([\d.]+) ms\)", text)
     if m:
-        s["worst_ms"], s["cpu_worst_ms"], s["cpu_mean_ms"] = float(m[1]), float(m[2]), float(m[3])
+        s["worst_ms"], s["cpu_mean_ms"] = float(m[1]), float(m[2])
+        s["cpu_p99_ms"], s["cpu_worst_ms"] = float(m[3]), float(m[4])
     m = re.search(r"scans: (\d+) processed, (\d+) dropped \((\d+) damaged, (\d+) queue full, "
                   r"(\d+) without navigation\)", text)
     if m:
@@ -284,9 +287,10 @@ def deadline_checks(s, label):
     slots = cycles + missed
     check(missed <= max(1, MAX_MISSED_FRACTION * slots),
           f"{label}: {missed} of {slots} deadlines missed (<= {100 * MAX_MISSED_FRACTION:.0f} %)")
-    cpu = s.get("cpu_worst_ms", 1e9)
-    check(cpu <= MAX_CYCLE_CPU_MS, f"{label}: worst cycle {cpu:.2f} ms of CPU (mean "
-          f"{s.get('cpu_mean_ms', 0):.3f} ms) <= {MAX_CYCLE_CPU_MS:.0f} ms")
+    cpu = s.get("cpu_p99_ms", 1e9)
+    check(cpu <= MAX_CYCLE_CPU_P99_MS, f"{label}: cycle CPU time p99 {cpu:.3f} ms (mean "
+          f"{s.get('cpu_mean_ms', 0):.3f} ms, worst {s.get('cpu_worst_ms', 0):.2f} ms) "
+          f"<= {MAX_CYCLE_CPU_P99_MS:.0f} ms")
 
 
 def distance_checks(out, t0, t1, truth, label):
@@ -385,8 +389,12 @@ def mode_height_gate(args, dialect):
     check("summary:" in text, "slantd printed its summary on SIGTERM")
     distance_checks(out, t_start + 4.0, t_start + 12.0, relay.truth_height, "relayed nav")
 
-    gates = out.of("SLANT_GATE")
-    check(len(gates) > 0, f"SLANT_GATE received ({len(gates)} messages)")
+    all_gates = out.of("SLANT_GATE")
+    gates = [(t, m) for t, m in all_gates if m.state != 0]
+    check(len(gates) > 0, f"SLANT_GATE received ({len(gates)} messages with a gate)")
+    gone = [t for t, m in all_gates if m.state == 0]
+    check(all(t > gates[-1][0] for t in gone) if gates else not gone,
+          "SLANT_GATE 'none' only once the gate is gone, after it was passed")
     if gates:
         g = gates[-1][1]
         check(abs(g.center_n) < 0.25 and abs(g.center_e) < 0.25,
@@ -597,7 +605,7 @@ def mode_deadlines(args, dialect):
     check(m is not None, "the summary gives the wake-up latency")
     if m:
         print(f"measured: wake-up latency median {m[1]} ms, p99 {m[2]} ms, max {m[3]} ms; "
-              f"{missed} missed of {cycles + missed}; worst cycle CPU {s.get('cpu_worst_ms')} ms")
+              f"{missed} missed of {cycles + missed}; cycle CPU p99 {s.get('cpu_p99_ms')} ms")
 
 
 def main():

@@ -480,6 +480,7 @@ void Daemon::update_status(std::int64_t now_ns) {
   s.cycle_worst_ns = cycle_.max_ns();
   s.cycle_cpu_worst_ns = cycle_cpu_.max_ns();
   s.cycle_cpu_mean_ns = static_cast<std::int64_t>(cycle_cpu_.mean_ns());
+  s.cycle_cpu_p99_ns = cycle_cpu_.quantile_ns(0.99);
   s.wake_p50_ns = wake_.quantile_ns(0.5);
   s.wake_p99_ns = wake_.quantile_ns(0.99);
   s.wake_max_ns = wake_.max_ns();
@@ -617,8 +618,8 @@ std::string Daemon::summary() const {
   o << "slantd: summary: " << s.cycles << " cycles in " << std::setprecision(1) << s.uptime_s
     << " s, " << s.missed_deadlines << " deadline misses (" << s.late_cycles
     << " late cycles), worst cycle " << std::setprecision(3) << ms(s.cycle_worst_ns)
-    << " ms (CPU: worst " << ms(s.cycle_cpu_worst_ns) << " ms, mean " << ms(s.cycle_cpu_mean_ns)
-    << " ms); wake-up latency median " << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
+    << " ms (CPU: mean " << ms(s.cycle_cpu_mean_ns) << " ms, p99 " << ms(s.cycle_cpu_p99_ns)
+    << " ms, worst " << ms(s.cycle_cpu_worst_ns) << " ms); wake-up latency median " << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
     << " ms, max " << ms(s.wake_max_ns) << " ms\n";
   o << "slantd: scans: " << s.scans_processed << " processed, " << s.drops.total()
     << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "

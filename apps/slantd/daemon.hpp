@@ -69,6 +69,7 @@ struct Status {
   std::int64_t cycle_worst_ns = 0;      // wall time from wake-up to the end of the work
   std::int64_t cycle_cpu_worst_ns = 0;  // CPU time the work took (preemption left out)
   std::int64_t cycle_cpu_mean_ns = 0;
+  std::int64_t cycle_cpu_p99_ns = 0;
   std::int64_t wake_p50_ns = 0, wake_p99_ns = 0, wake_max_ns = 0;
   std::uint64_t scans_processed = 0;
   std::uint64_t scans_per_s = 0;  // in the last second
