@@ -51,36 +51,43 @@ void TerrainGrid::add_ground_point(const Eigen::Vector3d& p, std::int64_t scan) 
   ++c.count;
 }
 
-TerrainQuery TerrainGrid::ground_below(double n, double e) const {
-  TerrainQuery q;
-  const double r = config_.query_radius_m;
-  const auto ix0 = static_cast<std::int32_t>(std::floor((n - r) / config_.cell_m));
-  const auto ix1 = static_cast<std::int32_t>(std::floor((n + r) / config_.cell_m));
-  const auto iy0 = static_cast<std::int32_t>(std::floor((e - r) / config_.cell_m));
-  const auto iy1 = static_cast<std::int32_t>(std::floor((e + r) / config_.cell_m));
-  // Weighted least squares d = a + b dn + c de over the cell means; weight =
-  // points in the cell (capped, so one dense cell does not dominate).
-  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
-  double wsum = 0.0, var_within = 0.0;
+template <typename F>
+void TerrainGrid::for_each_cell(const Eigen::Vector2d& centre, double r, F&& f) const {
+  const auto ix0 = static_cast<std::int32_t>(std::floor((centre.x() - r) / config_.cell_m));
+  const auto ix1 = static_cast<std::int32_t>(std::floor((centre.x() + r) / config_.cell_m));
+  const auto iy0 = static_cast<std::int32_t>(std::floor((centre.y() - r) / config_.cell_m));
+  const auto iy1 = static_cast<std::int32_t>(std::floor((centre.y() + r) / config_.cell_m));
   for (std::int32_t ix = ix0; ix <= ix1; ++ix) {
     for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
       const Cell& c = cells_[slot(ix, iy)];
       if (c.key != key_of(ix, iy) || c.count < config_.min_points_per_cell) continue;
-      const double cn = ix * config_.cell_m + c.sum_n / c.count - n;
-      const double ce = iy * config_.cell_m + c.sum_e / c.count - e;
-      if (cn * cn + ce * ce > r * r) continue;
-      const double mean = c.first + c.sum / c.count;
-      const double var = std::max(c.sum_sq / c.count - (c.sum / c.count) * (c.sum / c.count), 0.0);
-      const double w = std::min(c.count, 16);
-      const Eigen::Vector3d a(1.0, cn, ce);
-      ata += w * a * a.transpose();
-      atb += w * mean * a;
-      wsum += w;
-      var_within += w * var;
-      ++q.cells;
+      // Where the cell's points are, not its corner: exact planes on slopes.
+      const Eigen::Vector2d pos(ix * config_.cell_m + c.sum_n / c.count - centre.x(),
+                                iy * config_.cell_m + c.sum_e / c.count - centre.y());
+      if (pos.squaredNorm() > r * r) continue;
+      // Weight = points in the cell, capped so that one dense cell does not dominate.
+      f(c, pos, c.first + c.sum / c.count, static_cast<double>(std::min(c.count, 16)));
     }
   }
+}
+
+TerrainQuery TerrainGrid::ground_below(double n, double e) const {
+  TerrainQuery q;
+  const Eigen::Vector2d centre(n, e);
+  const double r = config_.query_radius_m;
+  // Weighted least squares d = a + b dn + c de over the cell means.
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  double wsum = 0.0, var_within = 0.0;
+  for_each_cell(centre, r, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+    const double m = c.sum / c.count;
+    const Eigen::Vector3d a(1.0, pos.x(), pos.y());
+    ata += w * a * a.transpose();
+    atb += w * mean * a;
+    wsum += w;
+    var_within += w * std::max(c.sum_sq / c.count - m * m, 0.0);
+    ++q.cells;
+  });
   if (q.cells < config_.min_cells) return q;
   const Eigen::LDLT<Eigen::Matrix3d> ldlt(ata);
   Eigen::Vector3d x;
@@ -91,18 +98,10 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   }
   // Residual spread of the cell means about the plane, and the points' own spread.
   double res = 0.0;
-  for (std::int32_t ix = ix0; ix <= ix1; ++ix) {
-    for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
-      const Cell& c = cells_[slot(ix, iy)];
-      if (c.key != key_of(ix, iy) || c.count < config_.min_points_per_cell) continue;
-      const double cn = ix * config_.cell_m + c.sum_n / c.count - n;
-      const double ce = iy * config_.cell_m + c.sum_e / c.count - e;
-      if (cn * cn + ce * ce > r * r) continue;
-      const double mean = c.first + c.sum / c.count;
-      const double d = mean - (x(0) + x(1) * cn + x(2) * ce);
-      res += std::min(c.count, 16) * d * d;
-    }
-  }
+  for_each_cell(centre, r, [&](const Cell&, const Eigen::Vector2d& pos, double mean, double w) {
+    const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
+    res += w * d * d;
+  });
   const double cell_var = res / wsum + var_within / wsum / 16.0;
   q.ok = true;
   q.ground_d = x(0);
@@ -115,10 +114,6 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
 TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead) const {
   TerrainRise rise;
   const double r = std::min(config_.rise_radius_m, 0.45 * config_.cell_m * config_.cells_per_side);
-  const auto ix0 = static_cast<std::int32_t>(std::floor((ahead.x() - r) / config_.cell_m));
-  const auto ix1 = static_cast<std::int32_t>(std::floor((ahead.x() + r) / config_.cell_m));
-  const auto iy0 = static_cast<std::int32_t>(std::floor((ahead.y() - r) / config_.cell_m));
-  const auto iy1 = static_cast<std::int32_t>(std::floor((ahead.y() + r) / config_.cell_m));
   const Eigen::Vector2d way = below - ahead;
   const double dist = way.norm();
   if (dist < 1e-6) {
@@ -133,19 +128,7 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   double wsum = 0.0, s_sum = 0.0;
   int cells = 0;
   std::int64_t scan_lo = INT64_MAX, scan_hi = INT64_MIN;
-  const auto each_cell = [&](auto&& f) {
-    for (std::int32_t ix = ix0; ix <= ix1; ++ix) {
-      for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
-        const Cell& c = cells_[slot(ix, iy)];
-        if (c.key != key_of(ix, iy) || c.count < config_.min_points_per_cell) continue;
-        const Eigen::Vector2d pos(ix * config_.cell_m + c.sum_n / c.count - ahead.x(),
-                                  iy * config_.cell_m + c.sum_e / c.count - ahead.y());
-        if (pos.squaredNorm() > r * r) continue;
-        f(c, pos, c.first + c.sum / c.count, static_cast<double>(std::min(c.count, 16)));
-      }
-    }
-  };
-  each_cell([&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+  for_each_cell(ahead, r, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
     const Eigen::Vector3d a(1.0, pos.x(), pos.y());
     ata += w * a * a.transpose();
     atb += w * mean * a;
@@ -161,7 +144,7 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   const Eigen::Vector3d x = ldlt.solve(atb);
   const double s_mean = s_sum / wsum;
   double res = 0.0, var_s = 0.0, scans_per_cell = 0.0;
-  each_cell([&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+  for_each_cell(ahead, r, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
     const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
     res += w * d * d;
     scans_per_cell += w * static_cast<double>(c.last_scan - c.first_scan + 1);

@@ -73,6 +73,10 @@ class TerrainGrid {
     std::int64_t last_scan = 0;
   };
   std::size_t slot(std::int32_t ix, std::int32_t iy) const;
+  // Calls f(cell, position relative to centre, mean d, weight) for every cell
+  // with data within radius of centre.
+  template <typename F>
+  void for_each_cell(const Eigen::Vector2d& centre, double radius, F&& f) const;
 
   TerrainConfig config_;
   std::int32_t mask_;
