@@ -127,7 +127,8 @@ void Daemon::set_scanner(std::unique_ptr<hokuyo::Transport> transport) {
 }
 
 std::string Daemon::meta_text(bool must, bool& ready) const {
-  const bool known = scanner_ && scanner_->counters().has_parameters.load(std::memory_order_acquire);
+  const bool known =
+      scanner_ && scanner_->counters().has_parameters.load(std::memory_order_acquire);
   ready = known || must;
   if (!ready) return {};
   Config c = config_;
@@ -208,13 +209,15 @@ int Daemon::run(const std::atomic<bool>& stop) {
     const std::int64_t cpu0 = thread_cpu_ns();
     cycle(now);
     const std::int64_t end = monotonic_now_ns();
+    const std::int64_t cpu = thread_cpu_ns() - cpu0;
     cycle_.add(end - now);
-    cycle_cpu_.add(thread_cpu_ns() - cpu0);
+    cycle_cpu_.add(cpu);
     const std::int64_t missed = schedule_.finish_cycle(end);
     if (missed > 0) {
-      log("cycle %" PRIu64 " overran: %.2f ms of work after a %.2f ms late wake-up; %" PRId64
-          " deadline%s skipped",
-          cycle_index_, ms(end - now), ms(now - deadline), missed, missed == 1 ? "" : "s");
+      log("cycle %" PRIu64 " overran: woke %.2f ms late, worked %.2f ms (%.2f ms CPU, %d scan%s);"
+          " %" PRId64 " deadline%s skipped",
+          cycle_index_, ms(now - deadline), ms(end - now), ms(cpu), scans_this_cycle_,
+          scans_this_cycle_ == 1 ? "" : "s", missed, missed == 1 ? "" : "s");
     }
     if (duration_ns > 0 && end - start_ns_ >= duration_ns) break;
   }
@@ -390,8 +393,9 @@ void Daemon::publish_boxes_and_gate(std::int64_t now_ns) {
                     box_order_.end());
   const mavlink::Protocol proto = sender_.protocol();
   sender_.set_protocol(mavlink::Protocol::kV2);
-  const std::int64_t since_scan = chain_->pipeline().result().scan_index -
-                                  static_cast<std::int64_t>(config_.realtime.rate_hz / kBoxOutputHz);
+  const std::int64_t since_scan =
+      chain_->pipeline().result().scan_index -
+      static_cast<std::int64_t>(config_.realtime.rate_hz / kBoxOutputHz);
   for (std::size_t k = 0; k < n; ++k) {
     const Box& b = boxes[box_order_[k].second];
     std::uint8_t flags = 0;
@@ -619,7 +623,8 @@ std::string Daemon::summary() const {
     << " s, " << s.missed_deadlines << " deadline misses (" << s.late_cycles
     << " late cycles), worst cycle " << std::setprecision(3) << ms(s.cycle_worst_ns)
     << " ms (CPU: mean " << ms(s.cycle_cpu_mean_ns) << " ms, p99 " << ms(s.cycle_cpu_p99_ns)
-    << " ms, worst " << ms(s.cycle_cpu_worst_ns) << " ms); wake-up latency median " << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
+    << " ms, worst " << ms(s.cycle_cpu_worst_ns) << " ms); wake-up latency median "
+    << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
     << " ms, max " << ms(s.wake_max_ns) << " ms\n";
   o << "slantd: scans: " << s.scans_processed << " processed, " << s.drops.total()
     << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "

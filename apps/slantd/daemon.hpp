@@ -84,7 +84,7 @@ struct Status {
   std::uint64_t out_send_errors = 0;
   std::uint64_t distance_sensor_sent = 0;
   static constexpr std::size_t kHeightStatuses = 8;
-  std::array<std::uint64_t, kHeightStatuses> height_status{};  // per processed scan, by HeightStatus
+  std::array<std::uint64_t, kHeightStatuses> height_status{};  // per scan, by HeightStatus
   std::uint64_t heights_withheld = 0;  // valid, but navigation went stale before sending
   std::uint64_t record_drops = 0;     // records the recorder had no room for
   std::uint64_t records_written = 0;
@@ -125,7 +125,9 @@ class Daemon {
   // its number (1, 2, ...), and with kLoopEnded when the loop has ended (for
   // tests and instrumentation; it must not block).
   static constexpr std::uint64_t kLoopEnded = ~std::uint64_t{0};
-  void set_cycle_hook(std::function<void(std::uint64_t cycle)> hook) { cycle_hook_ = std::move(hook); }
+  void set_cycle_hook(std::function<void(std::uint64_t cycle)> hook) {
+    cycle_hook_ = std::move(hook);
+  }
 
  private:
   struct LogLine {

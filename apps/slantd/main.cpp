@@ -58,10 +58,12 @@ int main(int argc, char** argv) {
                  "Run against slant-emulator (a simulated UTM-30LX on a pseudo-terminal and the "
                  "simulated navigation on loopback UDP) flying SCENARIO.toml; the scenario's mount "
                  "is used. Navigation is received on a free loopback port unless --nav-udp says");
-  app.add_option("--duration", duration_s, "Stop after this many seconds (default: until SIGINT/SIGTERM)")
+  app.add_option("--duration", duration_s,
+                 "Stop after this many seconds (default: until SIGINT/SIGTERM)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--record", record_path, "Record every link to FILE.slog (see slog.md)");
-  app.add_option("--nav-udp", nav_udp, "Listen for navigation on ADDR:PORT (overrides [links] nav_udp)");
+  app.add_option("--nav-udp", nav_udp,
+                 "Listen for navigation on ADDR:PORT (overrides [links] nav_udp)");
   app.add_option("--out-udp", out_udp, "Send results to HOST:PORT (overrides [links] out_udp)");
   app.add_option("--sim-faults", sim_faults,
                  "With --sim: faults for the emulator (its --faults SPEC, e.g. unplug@8:1)");

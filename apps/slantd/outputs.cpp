@@ -82,7 +82,8 @@ void obstacle_distance_message(const BoxMerger& boxes, const Pose& pose, std::in
   const double d = pose.p_ned.z();
   // The scan plane holds the body y axis and the centre ray, tilted down by kappa.
   const Eigen::Vector3d plane_normal =
-      pose.q_ned_body * Eigen::Vector3d(-std::sin(config.kappa_rad), 0.0, std::cos(config.kappa_rad));
+      pose.q_ned_body *
+      Eigen::Vector3d(-std::sin(config.kappa_rad), 0.0, std::cos(config.kappa_rad));
   for (int b = 0; b < boxes.size(); ++b) {
     const Box& box = boxes[b];
     // Down is positive: the box spans min_d (top) .. max_d (bottom).
@@ -254,8 +255,8 @@ mavlink::Gate GateOutput::message(const BoxMerger& boxes) const {
   m.normal_ne = {f(normal_ne_.x()), f(normal_ne_.y())};
   m.width_m = f(width_m_);
   m.hits = static_cast<std::uint32_t>(std::max(0, hits_));
-  m.confidence = f(std::min(1.0, static_cast<double>(std::max(0, hits_)) /
-                                     static_cast<double>(std::max(1, config_.full_confidence_hits))));
+  const double full = std::max(1, config_.full_confidence_hits);
+  m.confidence = f(std::min(1.0, static_cast<double>(std::max(0, hits_)) / full));
   m.waypoint_ned = {f(waypoint_ned_.x()), f(waypoint_ned_.y()), f(waypoint_ned_.z())};
   m.approach_yaw_rad = f(approach_yaw_rad_);
   return m;

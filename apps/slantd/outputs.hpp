@@ -46,9 +46,9 @@ inline std::uint64_t boot_us(std::int64_t t_ns) {
 // vertical_margin_m of it, or if its top is still a lower bound: the tilted
 // scan plane sees a standing pillar only up to where it cuts it, so a box
 // whose top reaches up to the scan plane over it (less top_tolerance_m) may
-// reach any height; one the plane passes well above is as tall as it looks. Sectors without a box are "no obstacle" (max + 1) where the
-// scanner looks (within half_fov_deg of the nose) and unknown (UINT16_MAX)
-// behind.
+// reach any height; one the plane passes well above is as tall as it looks.
+// Sectors without a box are "no obstacle" (max + 1) where the scanner looks
+// (within half_fov_deg of the nose) and unknown (UINT16_MAX) behind.
 struct SectorConfig {
   std::uint16_t min_cm = 10;
   std::uint16_t max_cm = 3000;

@@ -12,6 +12,10 @@ namespace slant::daemon {
 namespace {
 constexpr std::size_t kRingBytesPerRecord = 1024;
 constexpr std::size_t kMinRingBytes = 256 * 1024;
+constexpr std::size_t kMaxRingBytes = 64 * 1024 * 1024;
+std::size_t ring_bytes(std::size_t records) {
+  return std::clamp(records * kRingBytesPerRecord, kMinRingBytes, kMaxRingBytes);
+}
 constexpr std::int64_t kMetaWaitNs = 3'000'000'000;  // how long to wait for the PP answer
 constexpr std::int64_t kHoldBackNs = 200'000'000;    // see drain()
 }  // namespace
@@ -19,8 +23,8 @@ constexpr std::int64_t kHoldBackNs = 200'000'000;    // see drain()
 Recorder::Recorder(std::string path, std::int64_t fsync_interval_ns, std::size_t queue_records)
     : path_(std::move(path)),
       fsync_interval_ns_(fsync_interval_ns),
-      loop_(std::max(kMinRingBytes, queue_records * kRingBytesPerRecord), queue_records),
-      scanner_(std::max(kMinRingBytes, queue_records * kRingBytesPerRecord), queue_records),
+      loop_(ring_bytes(queue_records), queue_records),
+      scanner_(ring_bytes(queue_records), queue_records),
       buffer_(64 * 1024) {}
 
 Recorder::~Recorder() { stop(); }

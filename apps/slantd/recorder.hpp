@@ -24,7 +24,7 @@ struct RecorderCounters {
 class Recorder {
  public:
   // queue_records: records each queue holds at once; each queue gets
-  // queue_records KiB of payload room (a scan is about 3.3 KiB).
+  // queue_records KiB of room (256 KiB .. 64 MiB; a scan is about 3.3 KiB).
   Recorder(std::string path, std::int64_t fsync_interval_ns, std::size_t queue_records);
   ~Recorder();
   Recorder(const Recorder&) = delete;

@@ -29,7 +29,9 @@ class RecordingTransport final : public hokuyo::Transport {
   bool is_open() const override { return inner_->is_open(); }
   hokuyo::IoResult read(char* buf, std::size_t cap) override {
     const hokuyo::IoResult r = inner_->read(buf, cap);
-    if (r.status == hokuyo::IoStatus::kOk && r.bytes > 0) tap(slog::Channel::kScannerRx, buf, r.bytes);
+    if (r.status == hokuyo::IoStatus::kOk && r.bytes > 0) {
+      tap(slog::Channel::kScannerRx, buf, r.bytes);
+    }
     return r;
   }
   hokuyo::IoResult write(const char* data, std::size_t n) override {
