@@ -405,7 +405,7 @@ TEST_CASE("outputs: SLANT_OBSTACLE_BOX carries the box as it is") {
   CHECK(m.flags == mavlink::kBoxGatePillar);
 }
 
-TEST_CASE("outputs: the paper's gate is tracked: tentative, confirmed, passed; new id for a new gate") {
+TEST_CASE("outputs: the paper's gate: tentative, confirmed, passed; a new id for a new gate") {
   GateOutput::Config cfg;
   cfg.confirm_scans = 3;
   GateOutput t(cfg);

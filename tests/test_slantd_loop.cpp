@@ -123,7 +123,9 @@ TEST_CASE("loop: no allocation on the loop thread once warm; the recording repla
     ordered = ordered && r.t_ns >= last_t;  // channels interleave as they happened
     last_t = r.t_ns;
     switch (r.channel) {
-      case slog::Channel::kScannerRx: chain.scanner_bytes(r.payload.data(), r.payload.size(), r.t_ns); break;
+      case slog::Channel::kScannerRx:
+        chain.scanner_bytes(r.payload.data(), r.payload.size(), r.t_ns);
+        break;
       case slog::Channel::kNavRx:
         ++nav_records;
         chain.nav_datagram(r.payload.data(), r.payload.size(), r.t_ns);
