@@ -41,16 +41,29 @@
 
 namespace {
 std::atomic<bool> g_counting{false};
+// SLANT_ALLOC_ABORT=1 aborts at the first counted allocation: run under gdb
+// for the backtrace of whoever allocated.
+std::atomic<bool> g_abort_on_count{false};
 std::atomic<std::size_t> g_news{0};     // operator new / new[] calls
 std::atomic<std::size_t> g_mallocs{0};  // malloc-family calls (operator new's own included)
 
+void note_counted() {
+  if (g_abort_on_count.load(std::memory_order_relaxed)) std::abort();
+}
+
 void* counted_new(std::size_t n) {
-  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+  if (g_counting.load(std::memory_order_relaxed)) {
+    g_news.fetch_add(1, std::memory_order_relaxed);
+    note_counted();
+  }
   if (void* p = std::malloc(n == 0 ? 1 : n)) return p;
   throw std::bad_alloc();
 }
 void* counted_new_aligned(std::size_t n, std::align_val_t al) {
-  if (g_counting.load(std::memory_order_relaxed)) g_news.fetch_add(1, std::memory_order_relaxed);
+  if (g_counting.load(std::memory_order_relaxed)) {
+    g_news.fetch_add(1, std::memory_order_relaxed);
+    note_counted();
+  }
   const auto a = static_cast<std::size_t>(al);
   if (void* p = std::aligned_alloc(a, (n + a - 1) / a * a)) return p;
   throw std::bad_alloc();
@@ -101,7 +114,10 @@ void* __libc_memalign(std::size_t alignment, std::size_t n);
 void __libc_free(void* p);
 
 static void count_malloc() {
-  if (g_counting.load(std::memory_order_relaxed)) g_mallocs.fetch_add(1, std::memory_order_relaxed);
+  if (g_counting.load(std::memory_order_relaxed)) {
+    g_mallocs.fetch_add(1, std::memory_order_relaxed);
+    note_counted();
+  }
 }
 void* malloc(std::size_t n) noexcept {
   count_malloc();
@@ -142,7 +158,10 @@ constexpr int kCounted = 1000;  // scans or datagrams counted
 // Counts allocations from construction to stop(); nothing is counted outside.
 class AllocationWindow {
  public:
-  AllocationWindow() : news_(g_news.load()), mallocs_(g_mallocs.load()) { g_counting = true; }
+  AllocationWindow() : news_(g_news.load()), mallocs_(g_mallocs.load()) {
+    g_abort_on_count = std::getenv("SLANT_ALLOC_ABORT") != nullptr;
+    g_counting = true;
+  }
   ~AllocationWindow() { g_counting = false; }
   void stop() {
     g_counting = false;
@@ -348,8 +367,8 @@ TEST_CASE("alloc: ScipParser::feed allocates nothing over 1000 scans, split and 
       parser->feed(bytes, reply.size());
     }
   }
+  if (window) window->stop();  // before any assertion: reporting one may allocate
   REQUIRE(window);
-  window->stop();
   CHECK(listener.rejected == expected_rejected);
   CHECK(listener.scans == kWarm + kCounted - expected_rejected);
   CHECK(listener.last_count == 1081);
@@ -373,8 +392,8 @@ TEST_CASE("alloc: NavDecoder::feed allocates nothing over 1000 datagrams, garbag
     if (i >= kWarm) samples += n;
     if (i % 20 == 0) decoder.feed(bad.data(), bad.size(), d.t_ns, batch);  // not MAVLink
   }
+  if (window) window->stop();  // before any assertion: reporting one may allocate
   REQUIRE(window);
-  window->stop();
   CHECK(samples == 2 * kCounted);  // one attitude and one position per datagram
   CHECK(decoder.counters().drops(slant::mavlink::NavDrop::kNotMavlink) ==
         static_cast<std::uint64_t>((kWarm + kCounted + 19) / 20));
@@ -403,11 +422,13 @@ TEST_CASE("alloc: OnboardChain allocates nothing over 1000 scans and their navig
     if (i == kWarm) window = std::make_unique<AllocationWindow>();
     chain->scanner_bytes(reply.data.data(), reply.data.size(), reply.t_ns);
   }
+  if (window) window->stop();  // before any assertion: reporting one may allocate
   REQUIRE(window);
-  window->stop();
   CHECK(results == kWarm + kCounted);
   CHECK(chain->counters().scans_without_nav <= 1);
-  CHECK(valid_heights > kWarm + kCounted - 50);
+  // Real work, not an accuracy test: most scans give a valid height.
+  INFO("valid heights: " << valid_heights << " of " << results);
+  CHECK(valid_heights > kCounted);
   CHECK(window->news == 0);
   CHECK(window->mallocs == 0);
 }

@@ -7,3 +7,6 @@ set(SLANT_CROSS_TRIPLE arm-linux-gnueabihf)
 set(SLANT_CROSS_QEMU qemu-arm)
 set(CMAKE_SYSTEM_PROCESSOR arm)
 include(${CMAKE_CURRENT_LIST_DIR}/debian-cross.cmake)
+# GCC notes on armhf that std::vector iterators are passed differently than
+# before GCC 7.1: an ABI remark about old compilers, not about this code.
+set(CMAKE_CXX_FLAGS_INIT "-Wno-psabi")
