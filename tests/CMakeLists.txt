@@ -115,7 +115,7 @@ endif()
 slant_test(test_slantd LIBS slant_daemon)
 # End to end with pymavlink as the peer: slantd + slant-emulator on a real pty and
 # real loopback sockets. RUN_SERIAL: they measure timing and should not load each other.
-add_dependencies(test_slantd slantd slant-emulator slant_mavlink_python)
+add_dependencies(test_slantd slantd slant-emulator slant-replay slant_mavlink_python)
 # The loop in-process against the emulator (8 s of real time): built like slant_test,
 # but run alone, as it counts the loop thread's allocations and its timing.
 add_executable(test_slantd_loop test_slantd_loop.cpp $<TARGET_OBJECTS:slant_test_main>)
@@ -125,12 +125,16 @@ slant_warnings(test_slantd_loop)
 set_target_properties(test_slantd_loop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
 catch_discover_tests(test_slantd_loop TEST_PREFIX "test_slantd_loop:"
                      PROPERTIES RUN_SERIAL TRUE TIMEOUT 60)
-foreach(mode height-gate nav-loss bad-input unplug deadlines)
+foreach(mode height-gate nav-loss bad-input unplug slow-disk deadlines)
   add_test(NAME slantd_${mode}
            COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_peer.py ${mode}
                    $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
   set_tests_properties(slantd_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+  if(CMAKE_CROSSCOMPILING)
+    # The target's binaries run under qemu-user: CPU times are the emulation's.
+    set_tests_properties(slantd_${mode} PROPERTIES ENVIRONMENT "SLANTD_EMULATED=1")
+  endif()
 endforeach()
 # Exit codes and one-line messages of cli.md.
 function(slantd_cli_test name expected_rc expected_text)
@@ -163,7 +167,8 @@ set_tests_properties(slantd_cli:realtime_without_rights_says_so PROPERTIES TIMEO
 # make install into a temporary prefix; a consumer project finds slant::core there.
 add_test(NAME slantd_install_find_package
          COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_install.py
-                 ${PROJECT_BINARY_DIR} ${CMAKE_COMMAND} ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
+                 ${PROJECT_BINARY_DIR} ${CMAKE_COMMAND} ${CMAKE_CURRENT_BINARY_DIR}/slantd-work
+                 "${CMAKE_TOOLCHAIN_FILE}")
 set_tests_properties(slantd_install_find_package PROPERTIES TIMEOUT 300)
 # --- end daemon
 

@@ -2,11 +2,12 @@
 """`make install` into a temporary prefix, then a consumer project uses it.
 
 Run by ctest (tests/CMakeLists.txt, "# --- daemon"):
-  slantd_install.py BUILD_DIR CMAKE WORK_DIR
+  slantd_install.py BUILD_DIR CMAKE WORK_DIR [TOOLCHAIN_FILE]
 Installs the Development and Daemon components of BUILD_DIR (the library with its
 CMake package, slantd, its configuration, the systemd unit) into WORK_DIR/prefix-*,
 checks what landed there, runs the installed slantd on the installed configuration,
-and builds and runs a tiny project that does find_package(slant) and links slant::core.
+and builds and runs a tiny project that does find_package(slant) and links slant::core
+(with the same toolchain file in a cross build; its programs then run under qemu-user).
 Exit 0 = every check held.
 """
 import os
@@ -62,10 +63,11 @@ int main() {
 
 
 def main():
-    if len(sys.argv) != 4:
+    if len(sys.argv) not in (4, 5):
         print(__doc__)
         return 2
-    build, cmake, work = sys.argv[1:]
+    build, cmake, work = sys.argv[1:4]
+    toolchain = sys.argv[4] if len(sys.argv) == 5 else ""
     os.makedirs(work, exist_ok=True)
     tmp = tempfile.mkdtemp(dir=work, prefix="install-")
     try:
@@ -114,7 +116,8 @@ def main():
             f.write(CONSUMER_MAIN)
         out = os.path.join(src, "build")
         gen = ["-G", "Ninja"] if shutil.which("ninja") else []
-        p = run([cmake, "-S", src, "-B", out, *gen, f"-DCMAKE_PREFIX_PATH={prefix}",
+        cross = [f"-DCMAKE_TOOLCHAIN_FILE={toolchain}"] if toolchain else []
+        p = run([cmake, "-S", src, "-B", out, *gen, *cross, f"-DCMAKE_PREFIX_PATH={prefix}",
                  "-DCMAKE_BUILD_TYPE=Release"])
         check(p.returncode == 0, "a consumer project configures with find_package(slant 0.1)")
         p = run([cmake, "--build", out, "-j2"])

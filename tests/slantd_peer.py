@@ -15,6 +15,9 @@ MODE:
                under its reason, the loop keeps its rate and its height.
   unplug       slantd --sim --sim-faults unplug@6:1.5: the loop keeps its rate and
                HEARTBEAT/SLANT_HEALTH, reports the fault, streams again after replug.
+  slow-disk    slantd --sim --record, its recorder thread frozen for 6 s (ptrace) as by a
+               hung disk: the loop keeps its rate, records are dropped whole and
+               counted, the recording replays.
   deadlines    slantd --sim for 20 s: at most 1 % of the deadlines missed.
 BIN_DIR holds slantd and slant-emulator, DIALECT_DIR the generated slant_dialect.py.
 Exit 0 = every check held.
@@ -86,6 +89,10 @@ REALTIME = "[realtime]\nfifo_priority = 20\n"
 # thread CPU time too, in the odd single cycle).
 MAX_MISSED_FRACTION = 0.02
 MAX_CYCLE_CPU_P99_MS = 5.0  # 20 % of the period
+if os.environ.get("SLANTD_EMULATED"):
+    # A cross build's binaries under qemu-user run about ten times slower: the cycle must
+    # still fit well within its period (80 %).
+    MAX_CYCLE_CPU_P99_MS = 20.0
 
 
 class Dialect:
@@ -455,11 +462,12 @@ def mode_nav_loss(args, dialect):
     t_resume = time.monotonic()
     relay.enabled = True
     time.sleep(3.0)
-    rc = slantd.stop()
+    rc = slantd.stop(signal.SIGINT)
     emu.stop()
     out.close()
     relay.close()
-    check(rc == 0, f"slantd exits 0 (got {rc})")
+    check(rc == 0, f"slantd stopped by SIGINT exits 0 (got {rc})")
+    check("summary:" in slantd.text(), "slantd printed its summary on SIGINT")
 
     ds_before = out.of("DISTANCE_SENSOR", t_start + 2, t_last)
     check(len(ds_before) > 50, f"valid heights before the loss ({len(ds_before)})")
@@ -608,6 +616,78 @@ def mode_deadlines(args, dialect):
               f"{missed} missed of {cycles + missed}; cycle CPU p99 {s.get('cpu_p99_ms')} ms")
 
 
+def freeze_thread(tid):
+    """Stops one thread of another process as a debugger does (ptrace SEIZE + INTERRUPT),
+    the others run on. Returns a function that lets it go again."""
+    import ctypes
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.ptrace.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p]
+    libc.ptrace.restype = ctypes.c_long
+    seize, interrupt, detach = 0x4206, 0x4207, 17
+    if libc.ptrace(seize, tid, None, None) != 0 or libc.ptrace(interrupt, tid, None, None) != 0:
+        raise OSError(ctypes.get_errno(), f"ptrace thread {tid}: {os.strerror(ctypes.get_errno())}")
+    os.waitpid(tid, 0x40000000)  # __WALL: until it has stopped
+
+    def release():
+        libc.ptrace(detach, tid, None, None)
+    return release
+
+
+def thread_of(pid, name, timeout=10):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            try:
+                with open(f"/proc/{pid}/task/{tid}/comm") as f:
+                    if f.read().strip() == name:
+                        return int(tid)
+            except OSError:
+                pass
+        time.sleep(0.05)
+    return None
+
+
+def mode_slow_disk(args, dialect):
+    """The recorder thread is frozen for 6 s, as if write() or fdatasync() hung on a bad
+    disk: the loop must keep its rate, drop records whole and count them."""
+    record = os.path.join(args["work"], "flight.slog")
+    slantd, out, _ = start_sim(args, dialect, ["--record", record], 12,
+                               REALTIME + "[recording]\nqueue_records = 64\n")
+    tid = thread_of(slantd.p.pid, "slantd-recorder")
+    check(tid is not None, "slantd's recorder thread is named slantd-recorder")
+    if tid is None:
+        slantd.stop()
+        return
+    time.sleep(2.0)
+    release = freeze_thread(tid)
+    t_frozen = time.monotonic()
+    time.sleep(6.0)
+    release()
+    t_thawed = time.monotonic()
+    slantd.wait_for(r"summary:", 20)
+    rc = slantd.stop()
+    out.close()
+    text = slantd.text()
+    check(rc == 0, f"slantd exits 0 (got {rc})")
+    m = re.search(r"recording \S+: (\d+) records, (\d+) dropped", text)
+    check(m is not None and int(m[2]) > 500,
+          f"records dropped and counted while the recorder hung ({m[2] if m else None}; "
+          "~200 a second come, 2 x 64 fit in the queues)")
+    texts = [m.text for _, m in out.of("STATUSTEXT")]
+    check(any("recording dropping" in t for t in texts), f"STATUSTEXT says so: {texts}")
+    check("records dropped in the last second" in text, "and the log, once a second")
+    distance_checks(out, t_frozen + 0.5, t_thawed - 0.5, lambda t: 3.0, "recorder hung")
+    deadline_checks(summary_numbers(text), "recorder hung")
+    p = subprocess.run([os.path.join(args["bin"], "slant-replay"), record], stdout=subprocess.PIPE,
+                       stderr=subprocess.STDOUT, text=True)
+    print(p.stdout)
+    check(p.returncode == 0 and "0 damaged records skipped" in p.stdout,
+          "slant-replay reads the recording: records were dropped whole, none cut")
+    scans = re.search(r"(\d+) scans processed", p.stdout)
+    check(scans is not None and int(scans[1]) >= 150,
+          f"the scans before and after the hang replay ({scans[1] if scans else None})")
+
+
 def main():
     if len(sys.argv) != 5:
         print(__doc__)
@@ -618,7 +698,8 @@ def main():
         args = {"bin": bin_dir, "work": tmp}
         dialect = Dialect(dialect_dir)
         modes = {"height-gate": mode_height_gate, "nav-loss": mode_nav_loss,
-                 "bad-input": mode_bad_input, "unplug": mode_unplug, "deadlines": mode_deadlines}
+                 "bad-input": mode_bad_input, "unplug": mode_unplug, "deadlines": mode_deadlines,
+                 "slow-disk": mode_slow_disk}
         if mode not in modes:
             print(__doc__)
             return 2

@@ -24,6 +24,7 @@ constexpr int kNavDatagramsPerWake = 64;  // bound on the work one wake-up may d
 constexpr int kBoxesPerOutput = 32;       // nearest boxes sent per box output
 constexpr double kBoxOutputHz = 5.0;
 constexpr std::uint8_t kSeverityError = 3;
+constexpr std::uint8_t kSeverityWarning = 4;
 constexpr std::uint8_t kMavStateCritical = 5;
 
 std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
@@ -179,7 +180,7 @@ int Daemon::run(const std::atomic<bool>& stop) {
   }
   scanner_->start();
   housekeeping_stop_.store(false);
-  housekeeping_thread_.start([this] { housekeeping(); });
+  housekeeping_thread_.start("slantd-status", [this] { housekeeping(); });
 
   start_ns_ = monotonic_now_ns();
   next_second_ns_ = start_ns_ + 1'000'000'000;
@@ -274,6 +275,17 @@ void Daemon::cycle(std::int64_t now_ns) {
     next_second_ns_ += ((now_ns - next_second_ns_) / 1'000'000'000 + 1) * 1'000'000'000;
     update_status(now_ns);
     publish_health(now_ns);
+    // A recorder that cannot keep up (a slow or hung disk): said once a second at most.
+    const std::uint64_t dropped = status_.record_drops - record_drops_reported_;
+    if (dropped > 0) {
+      log("recording: %" PRIu64 " records dropped in the last second (the recorder is not keeping"
+          " up: slow or hung disk?)", dropped);
+      if (!recording_dropping_) {  // once per episode
+        statustext(kSeverityWarning, "slant: recording dropping records");
+      }
+    }
+    recording_dropping_ = dropped > 0;
+    record_drops_reported_ = status_.record_drops;
   }
 }
 
@@ -594,12 +606,20 @@ void Daemon::housekeeping() {
       } else {
         std::snprintf(gate, sizeof gate, "none");
       }
+      char drops[96] = "";
+      if (s.drops.total() > 0) {
+        std::snprintf(drops, sizeof drops,
+                      " (dropped %" PRIu64 ": %" PRIu64 " damaged, %" PRIu64 " queue full, %" PRIu64
+                      " no nav)",
+                      s.drops.total(), s.drops.damaged, s.drops.queue_full, s.drops.no_navigation);
+      }
       std::printf("slantd: t=%.1f s | height %s | nav %s | scanner %s %" PRIu64
-                  "/s | boxes %d | gate %s | cycles %" PRIu64 " missed %" PRIu64
+                  "/s, %" PRIu64 " scans%s | boxes %d | gate %s | cycles %" PRIu64
+                  " missed %" PRIu64
                   " | cycle %.2f ms worst %.2f ms | wake p99 %.3f ms max %.3f ms\n",
-                  s.uptime_s, height, nav, scanner_state_name(s.scanner), s.scans_per_s, s.boxes,
-                  gate, s.cycles, s.missed_deadlines, ms(s.cycle_last_ns), ms(s.cycle_worst_ns),
-                  ms(s.wake_p99_ns), ms(s.wake_max_ns));
+                  s.uptime_s, height, nav, scanner_state_name(s.scanner), s.scans_per_s,
+                  s.scans_processed, drops, s.boxes, gate, s.cycles, s.missed_deadlines,
+                  ms(s.cycle_last_ns), ms(s.cycle_worst_ns), ms(s.wake_p99_ns), ms(s.wake_max_ns));
       std::fflush(stdout);
     }
     if (stopping) break;

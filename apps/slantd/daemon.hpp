@@ -198,6 +198,8 @@ class Daemon {
   bool check_nav_source_ = false;
   bool check_nav_source_port_ = false;
   std::uint64_t record_drops_ = 0;
+  std::uint64_t record_drops_reported_ = 0;
+  bool recording_dropping_ = false;
   std::uint64_t events_seen_ = 0;
   std::array<std::uint64_t, hokuyo::kDriverFaultCount> faults_seen_{};
 

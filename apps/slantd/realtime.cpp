@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <stdexcept>
 
@@ -69,8 +70,9 @@ std::vector<std::string> apply_memory_lock(const RealtimeConfig& rt) {
   return lines;
 }
 
-void Thread::start(std::function<void()> body, std::size_t stack_bytes) {
+void Thread::start(const char* name, std::function<void()> body, std::size_t stack_bytes) {
   body_ = std::move(body);
+  std::snprintf(name_, sizeof name_, "%s", name);
   pthread_attr_t attr;
   ::pthread_attr_init(&attr);
   ::pthread_attr_setstacksize(&attr, stack_bytes);
@@ -89,7 +91,9 @@ void Thread::join() {
 }
 
 void* Thread::trampoline(void* self) {
-  static_cast<Thread*>(self)->body_();
+  auto* t = static_cast<Thread*>(self);
+  ::pthread_setname_np(::pthread_self(), t->name_);
+  t->body_();
   return nullptr;
 }
 

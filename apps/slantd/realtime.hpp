@@ -24,14 +24,16 @@ class Thread {
   ~Thread() { join(); }
   Thread(const Thread&) = delete;
   Thread& operator=(const Thread&) = delete;
-  // Throws std::runtime_error if the thread cannot be made (start-up).
-  void start(std::function<void()> body, std::size_t stack_bytes = 1 << 20);
+  // Throws std::runtime_error if the thread cannot be made (start-up). The
+  // name (at most 15 characters) shows in top -H, ps -L and /proc/PID/task.
+  void start(const char* name, std::function<void()> body, std::size_t stack_bytes = 1 << 20);
   void join();
   bool running() const { return started_; }
 
  private:
   static void* trampoline(void* self);
   std::function<void()> body_;
+  char name_[16] = {};
   unsigned long handle_ = 0;
   bool started_ = false;
 };

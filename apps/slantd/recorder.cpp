@@ -32,7 +32,7 @@ Recorder::~Recorder() { stop(); }
 void Recorder::start(std::function<bool(std::string& meta, bool must)> meta) {
   meta_ = std::move(meta);
   stop_.store(false);
-  thread_.start([this] { run(); });
+  thread_.start("slantd-recorder", [this] { run(); });
 }
 
 void Recorder::stop() {

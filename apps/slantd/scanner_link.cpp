@@ -101,7 +101,7 @@ ScannerLink::~ScannerLink() { stop(); }
 
 void ScannerLink::start() {
   stop_.store(false);
-  thread_.start([this] { run(); });
+  thread_.start("slantd-scanner", [this] { run(); });
 }
 
 void ScannerLink::stop() {
