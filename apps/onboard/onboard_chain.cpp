@@ -11,6 +11,7 @@ mavlink::NavDecoderConfig nav_decoder_config(const LinkConfig& links) {
   for (const NavSource& s : links.nav_sources) {
     c.sources.push_back(mavlink::NavSource{static_cast<std::uint8_t>(s.sysid), static_cast<std::uint8_t>(s.compid)});
   }
+  c.source_address = links.nav_source_address;
   if (!links.signing_key_hex.empty()) {
     std::array<std::uint8_t, 32> key{};
     for (std::size_t i = 0; i < key.size(); ++i) {
