@@ -164,8 +164,8 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
         boxes_.add_point(cp.p_ned, view.norm() > 1e-6 ? Eigen::Vector2d(view.normalized()) : Eigen::Vector2d::Zero());
       } else {
         cp.cls = PointClass::kGround;
-        ++r.ground_points;
-        terrain_.add_ground_point(cp.p_ned, r.scan_index);
+        // Every second ground return is plenty for 0.5 m cells (a scan has hundreds).
+        if (r.ground_points++ % 2 == 0) terrain_.add_ground_point(cp.p_ned, r.scan_index);
       }
     }
   }

@@ -52,13 +52,13 @@ void TerrainGrid::add_ground_point(const Eigen::Vector3d& p, std::int64_t scan) 
 }
 
 template <typename F>
-void TerrainGrid::for_each_cell(const Eigen::Vector2d& centre, double r, F&& f) const {
+void TerrainGrid::for_each_cell(const Eigen::Vector2d& centre, double r, int stride, F&& f) const {
   const auto ix0 = static_cast<std::int32_t>(std::floor((centre.x() - r) / config_.cell_m));
   const auto ix1 = static_cast<std::int32_t>(std::floor((centre.x() + r) / config_.cell_m));
   const auto iy0 = static_cast<std::int32_t>(std::floor((centre.y() - r) / config_.cell_m));
   const auto iy1 = static_cast<std::int32_t>(std::floor((centre.y() + r) / config_.cell_m));
-  for (std::int32_t ix = ix0; ix <= ix1; ++ix) {
-    for (std::int32_t iy = iy0; iy <= iy1; ++iy) {
+  for (std::int32_t ix = ix0; ix <= ix1; ix += stride) {
+    for (std::int32_t iy = iy0; iy <= iy1; iy += stride) {
       const Cell& c = cells_[slot(ix, iy)];
       if (c.key != key_of(ix, iy) || c.count < config_.min_points_per_cell) continue;
       // Where the cell's points are, not its corner: exact planes on slopes.
@@ -79,7 +79,7 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
   Eigen::Vector3d atb = Eigen::Vector3d::Zero();
   double wsum = 0.0, var_within = 0.0;
-  for_each_cell(centre, r, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+  for_each_cell(centre, r, 1, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
     const double m = c.sum / c.count;
     const Eigen::Vector3d a(1.0, pos.x(), pos.y());
     ata += w * a * a.transpose();
@@ -98,7 +98,7 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   }
   // Residual spread of the cell means about the plane, and the points' own spread.
   double res = 0.0;
-  for_each_cell(centre, r, [&](const Cell&, const Eigen::Vector2d& pos, double mean, double w) {
+  for_each_cell(centre, r, 1, [&](const Cell&, const Eigen::Vector2d& pos, double mean, double w) {
     const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
     res += w * d * d;
   });
@@ -112,6 +112,9 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
 }
 
 TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead) const {
+  // A plane over a 20 m radius is fixed as well by every second cell each way,
+  // at a quarter of the cost.
+  constexpr int kRiseStride = 2;
   TerrainRise rise;
   const double r = std::min(config_.rise_radius_m, 0.45 * config_.cell_m * config_.cells_per_side);
   const Eigen::Vector2d way = below - ahead;
@@ -128,7 +131,7 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   double wsum = 0.0, s_sum = 0.0;
   int cells = 0;
   std::int64_t scan_lo = INT64_MAX, scan_hi = INT64_MIN;
-  for_each_cell(ahead, r, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+  for_each_cell(ahead, r, kRiseStride, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
     const Eigen::Vector3d a(1.0, pos.x(), pos.y());
     ata += w * a * a.transpose();
     atb += w * mean * a;
@@ -144,7 +147,7 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   const Eigen::Vector3d x = ldlt.solve(atb);
   const double s_mean = s_sum / wsum;
   double res = 0.0, var_s = 0.0, scans_per_cell = 0.0;
-  for_each_cell(ahead, r, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+  for_each_cell(ahead, r, kRiseStride, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
     const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
     res += w * d * d;
     scans_per_cell += w * static_cast<double>(c.last_scan - c.first_scan + 1);

@@ -76,7 +76,7 @@ class TerrainGrid {
   // Calls f(cell, position relative to centre, mean d, weight) for every cell
   // with data within radius of centre.
   template <typename F>
-  void for_each_cell(const Eigen::Vector2d& centre, double radius, F&& f) const;
+  void for_each_cell(const Eigen::Vector2d& centre, double radius, int stride, F&& f) const;
 
   TerrainConfig config_;
   std::int32_t mask_;
