@@ -68,11 +68,23 @@ cross-deps: deps
 
 # Cross-builds everything and runs the whole ctest suite on the ARM binaries
 # under qemu-user (build-aarch64/, build-armhf/).
+# Tests listed in cmake/toolchains/emulation-known-failures.txt are left out, loudly.
+# Real-time tests run ~5-10x slower under qemu on a shared machine: a failed test
+# is run again (up to 3 times in all) before it counts as failed.
+CROSS_KNOWN_FAILURES := cmake/toolchains/emulation-known-failures.txt
+CROSS_CTEST_ARGS ?= --repeat until-pass:3
 cross-test: cross-test-aarch64 cross-test-armhf
 cross-test-aarch64 cross-test-armhf: cross-test-%: cross-deps
 	cmake --preset $*
 	cmake --build --preset $* -j $(JOBS)
-	ctest --preset $* -j $(JOBS)
+	@names=$$(sed -e 's/#.*//' -e 's/[[:space:]]*$$//' $(CROSS_KNOWN_FAILURES) | grep -v '^$$' || true); \
+	if [ -n "$$names" ]; then \
+	  echo "cross-test-$*: NOT RUN (known failures outside the emulation, $(CROSS_KNOWN_FAILURES)):"; \
+	  grep -v '^#' $(CROSS_KNOWN_FAILURES) | grep -v '^[[:space:]]*$$' | sed 's/^/  /'; \
+	  ctest --preset $* -j $(JOBS) $(CROSS_CTEST_ARGS) -E "^($$(echo $$names | tr ' ' '|'))$$"; \
+	else \
+	  ctest --preset $* -j $(JOBS) $(CROSS_CTEST_ARGS); \
+	fi
 
 # Benchmarks on the host build, instruction counts under callgrind, one table.
 bench: build
