@@ -37,5 +37,5 @@ for mode in "${modes[@]}"; do
   echo "$mode $per_scan $scans" >> "$out/callgrind.txt"
   echo "== callgrind $mode: $per_scan instructions per scan ($total over $scans scans); top functions (self):"
   callgrind_annotate --inclusive=no "$file" 2>/dev/null |
-    awk '/^-+$/{n++; next} n>=3 && NF && shown++ < 12' || true
+    awk '/file:function/{f=1; getline; next} f && NF && shown++ < 12' || true
 done
