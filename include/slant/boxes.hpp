@@ -135,7 +135,6 @@ class BoxMerger {
   std::int64_t scan_ = 0;
   std::uint32_t next_id_ = 1;
   int last_slot_ = -1;  // consecutive points mostly hit the same box
-  std::size_t retire_cursor_ = 0;
   std::uint64_t created_ = 0, merged_ = 0, retired_ = 0;
 };
 
