@@ -18,22 +18,7 @@
 #include "slant/slog/reader.hpp"
 #include "slant/slog/writer.hpp"
 
-// Counts heap allocations, to show that the per-record paths make none once warm.
-namespace {
-std::atomic<std::size_t> g_allocations{0};
-}
-void* operator new(std::size_t size) {
-  ++g_allocations;
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-// GCC pairs the inlined std::free with the replaced operator new and warns
-// about a mismatch that is none: this new is malloc.
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-#pragma GCC diagnostic pop
+#include "counting_new.hpp"  // counts heap allocations (g_allocations)
 
 namespace fs = std::filesystem;
 using slant::slog::Channel;

@@ -223,6 +223,17 @@ void NavDecoder::handle_frame(int source, std::int64_t arrival_ns, NavBatch& out
     return t_ns;
   };
   const double max_angle = config_.max_abs_angle_rad;
+  // Both attitude messages end the same way: a sample, unless the batch is full.
+  const auto add_attitude = [&](std::uint32_t time_boot_ms, const Eigen::Quaterniond& q) {
+    if (out.attitude_count == NavBatch::kCapacity) {
+      drop(NavDrop::kOverflow);
+      return;
+    }
+    AttitudeSample& sample = out.attitude[static_cast<std::size_t>(out.attitude_count++)];
+    sample.t_ns = stamp(time_boot_ms);
+    sample.q_ned_body = q;
+    ++counters_.attitude;
+  };
 
   if (msg.msgid == MAVLINK_MSG_ID_ATTITUDE && config_.use_attitude) {
     mavlink_attitude_t a;
@@ -233,14 +244,7 @@ void NavDecoder::handle_frame(int source, std::int64_t arrival_ns, NavBatch& out
       drop(NavDrop::kBadValue);
       return;
     }
-    if (out.attitude_count == NavBatch::kCapacity) {
-      drop(NavDrop::kOverflow);
-      return;
-    }
-    AttitudeSample& sample = out.attitude[static_cast<std::size_t>(out.attitude_count++)];
-    sample.t_ns = stamp(a.time_boot_ms);
-    sample.q_ned_body = quaternion_from_euler(a.roll, a.pitch, a.yaw);
-    ++counters_.attitude;
+    add_attitude(a.time_boot_ms, quaternion_from_euler(a.roll, a.pitch, a.yaw));
   } else if (msg.msgid == MAVLINK_MSG_ID_ATTITUDE_QUATERNION && config_.use_attitude_quaternion) {
     mavlink_attitude_quaternion_t a;
     mavlink_msg_attitude_quaternion_decode(&msg, &a);
@@ -253,14 +257,7 @@ void NavDecoder::handle_frame(int source, std::int64_t arrival_ns, NavBatch& out
       drop(NavDrop::kBadValue);
       return;
     }
-    if (out.attitude_count == NavBatch::kCapacity) {
-      drop(NavDrop::kOverflow);
-      return;
-    }
-    AttitudeSample& sample = out.attitude[static_cast<std::size_t>(out.attitude_count++)];
-    sample.t_ns = stamp(a.time_boot_ms);
-    sample.q_ned_body = q.normalized();
-    ++counters_.attitude;
+    add_attitude(a.time_boot_ms, q.normalized());
   } else if (msg.msgid == MAVLINK_MSG_ID_LOCAL_POSITION_NED && config_.use_local_position) {
     mavlink_local_position_ned_t p;
     mavlink_msg_local_position_ned_decode(&msg, &p);
