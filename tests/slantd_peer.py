@@ -18,7 +18,8 @@ MODE:
   slow-disk    slantd --sim --record, its recorder thread frozen for 6 s (ptrace) as by a
                hung disk: the loop keeps its rate, records are dropped whole and
                counted, the recording replays.
-  deadlines    slantd --sim for 20 s: at most 1 % of the deadlines missed.
+  deadlines    slantd --sim for 20 s: the loop keeps its schedule (deadlines missed,
+               cycle CPU time, no page faults once warm).
 BIN_DIR holds slantd and slant-emulator, DIALECT_DIR the generated slant_dialect.py.
 Exit 0 = every check held.
 """
@@ -81,17 +82,23 @@ SCENARIO_LEVEL = 'name = "slantd-level"\nseed = 7\n[flight]\nspeed_mps = 5.0\n' 
 # SCHED_FIFO if this machine allows it; if not, slantd says so on stderr and runs with
 # normal scheduling (then a heavily loaded machine may cost it deadlines).
 REALTIME = "[realtime]\nfifo_priority = 20\n"
-# Deadlines the loop may miss in a test run. On an idle machine slantd misses none (see
-# apps/slantd/README.md); a shared, loaded 2-core CI machine stalls even SCHED_FIFO
-# threads for 30-90 ms now and then (cyclictest shows the same stalls there), each
-# costing one to three 25 ms deadlines. What the daemon itself costs is checked apart:
-# the CPU time of its cycles (p99: a virtual CPU taken away by the host shows up as
-# thread CPU time too, in the odd single cycle).
-MAX_MISSED_FRACTION = 0.02
-MAX_CYCLE_CPU_P99_MS = 5.0  # 20 % of the period
+# Deadlines the loop may miss in a test run. A shared, loaded 2-core CI machine (a
+# Firecracker VM here) stalls even SCHED_FIFO threads for 25-95 ms now and then --
+# cyclictest sees the same stalls on it -- each costing one to three 25 ms deadlines:
+# 1-2.5 % of them in a 12 s run there, none of it the daemon's doing. The bound is a
+# regression catcher (a loop blocked on I/O misses half its deadlines); what the daemon
+# itself costs is checked apart: the mean CPU time of its cycles (a stall of the virtual
+# CPU shows up as thread CPU time too, but one 50 ms stall moves a 500-cycle mean by only
+# 0.1 ms), their p99 against half the period, and the page faults of its loop once warm
+# (none: every page it writes was touched at start-up). The idle-machine figures are in
+# apps/slantd/README.md.
+MAX_MISSED_FRACTION = 0.10
+MAX_CYCLE_CPU_MEAN_MS = 2.0   # 8 % of the period; about 0.1-0.3 ms measured
+MAX_CYCLE_CPU_P99_MS = 12.5   # half the period
 if os.environ.get("SLANTD_EMULATED"):
     # A cross build's binaries under qemu-user run about ten times slower: the cycle must
-    # still fit well within its period (80 %).
+    # still fit within its period.
+    MAX_CYCLE_CPU_MEAN_MS = 10.0
     MAX_CYCLE_CPU_P99_MS = 20.0
 
 
@@ -275,6 +282,9 @@ def summary_numbers(text):
     if m:
         s["worst_ms"], s["cpu_mean_ms"] = float(m[1]), float(m[2])
         s["cpu_p99_ms"], s["cpu_worst_ms"] = float(m[3]), float(m[4])
+    m = re.search(r"memory: loop page faults after the first second (\d+)", text)
+    if m:
+        s["loop_page_faults"] = int(m[1])
     m = re.search(r"scans: (\d+) processed, (\d+) dropped \((\d+) damaged, (\d+) queue full, "
                   r"(\d+) without navigation\)", text)
     if m:
@@ -294,10 +304,14 @@ def deadline_checks(s, label):
     slots = cycles + missed
     check(missed <= max(1, MAX_MISSED_FRACTION * slots),
           f"{label}: {missed} of {slots} deadlines missed (<= {100 * MAX_MISSED_FRACTION:.0f} %)")
-    cpu = s.get("cpu_p99_ms", 1e9)
-    check(cpu <= MAX_CYCLE_CPU_P99_MS, f"{label}: cycle CPU time p99 {cpu:.3f} ms (mean "
-          f"{s.get('cpu_mean_ms', 0):.3f} ms, worst {s.get('cpu_worst_ms', 0):.2f} ms) "
-          f"<= {MAX_CYCLE_CPU_P99_MS:.0f} ms")
+    if not os.environ.get("SLANTD_EMULATED"):  # qemu-user's translator faults as it goes
+        faults = s.get("loop_page_faults", -1)
+        check(faults == 0, f"{label}: loop page faults after the first second: {faults} (0)")
+    mean, p99 = s.get("cpu_mean_ms", 1e9), s.get("cpu_p99_ms", 1e9)
+    check(mean <= MAX_CYCLE_CPU_MEAN_MS and p99 <= MAX_CYCLE_CPU_P99_MS,
+          f"{label}: cycle CPU time mean {mean:.3f} ms (<= {MAX_CYCLE_CPU_MEAN_MS:.1f}), "
+          f"p99 {p99:.3f} ms (<= {MAX_CYCLE_CPU_P99_MS:.1f}), worst "
+          f"{s.get('cpu_worst_ms', 0):.2f} ms")
 
 
 def distance_checks(out, t0, t1, truth, label):

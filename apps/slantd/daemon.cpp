@@ -2,6 +2,7 @@
 
 #include <netinet/in.h>
 #include <poll.h>
+#include <sys/resource.h>
 #include <time.h>
 
 #include <algorithm>
@@ -9,6 +10,7 @@
 #include <cmath>
 #include <cstdarg>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <iomanip>
 #include <limits>
@@ -26,6 +28,31 @@ constexpr double kBoxOutputHz = 5.0;
 constexpr std::uint8_t kSeverityError = 3;
 constexpr std::uint8_t kSeverityWarning = 4;
 constexpr std::uint8_t kMavStateCritical = 5;
+
+// Minor + major page faults of the calling thread so far (one syscall).
+std::int64_t thread_page_faults() {
+  rusage ru{};
+  if (::getrusage(RUSAGE_THREAD, &ru) != 0) return 0;
+  return static_cast<std::int64_t>(ru.ru_minflt) + static_cast<std::int64_t>(ru.ru_majflt);
+}
+
+// A "VmRSS:"-style line of /proc/self/status [KiB]; 0 if unreadable. For the
+// summary only: not on the loop's path.
+double resident_kib(const char* field) {
+  std::FILE* f = std::fopen("/proc/self/status", "r");
+  if (!f) return 0.0;
+  char line[256];
+  double kib = 0.0;
+  const std::size_t n = std::strlen(field);
+  while (std::fgets(line, sizeof line, f)) {
+    if (std::strncmp(line, field, n) == 0) {
+      kib = std::atof(line + n);
+      break;
+    }
+  }
+  std::fclose(f);
+  return kib;
+}
 
 std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
 
@@ -522,6 +549,11 @@ void Daemon::update_status(std::int64_t now_ns) {
   s.record_drops = record_drops_ + sc.record_drops.load(std::memory_order_relaxed);
   s.records_written = recorder_ ? recorder_->counters().written.load() : 0;
   s.log_lines_lost = log_lost_.load(std::memory_order_relaxed);
+  // update_status runs on the loop thread once a second: its first call is
+  // the end of the warm-up.
+  const std::int64_t faults = thread_page_faults();
+  if (loop_faults_when_warm_ < 0) loop_faults_when_warm_ = faults;
+  else s.loop_page_faults = faults - loop_faults_when_warm_;
   // Hand a copy to the printer; if it holds the lock right now, next second.
   if (status_mutex_.try_lock()) {
     shared_status_ = s;
@@ -646,6 +678,11 @@ std::string Daemon::summary() const {
     << " ms, worst " << ms(s.cycle_cpu_worst_ns) << " ms); wake-up latency median "
     << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
     << " ms, max " << ms(s.wake_max_ns) << " ms\n";
+  o << "slantd: memory: loop page faults after the first second "
+    << (s.loop_page_faults < 0 ? std::string("(not measured: ran < 1 s)")
+                               : std::to_string(s.loop_page_faults))
+    << "; resident " << std::setprecision(1) << resident_kib("VmRSS:") / 1024.0 << " MiB, peak "
+    << resident_kib("VmHWM:") / 1024.0 << " MiB\n" << std::setprecision(3);
   o << "slantd: scans: " << s.scans_processed << " processed, " << s.drops.total()
     << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "
     << s.drops.no_navigation << " without navigation); scanner restarts " << s.scanner_restarts

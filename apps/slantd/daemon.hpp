@@ -89,6 +89,10 @@ struct Status {
   std::uint64_t record_drops = 0;     // records the recorder had no room for
   std::uint64_t records_written = 0;
   std::uint64_t log_lines_lost = 0;
+  // Page faults the loop thread took after its first second (once warm, a
+  // fault is a stall the cycle did not budget for: memory touched for the
+  // first time, or copied after a fork). -1: not a second old yet.
+  std::int64_t loop_page_faults = -1;
 };
 
 class Daemon {
@@ -186,6 +190,7 @@ class Daemon {
   bool last_nav_ok_ = false;
   bool nav_ever_ok_ = false;
   std::uint64_t scans_at_last_second_ = 0;
+  std::int64_t loop_faults_when_warm_ = -1;  // the loop thread's faults after its first second
   std::uint64_t distance_sensor_sent_ = 0;
   std::array<std::uint64_t, Status::kHeightStatuses> height_status_{};
   std::uint64_t heights_withheld_ = 0;

@@ -68,10 +68,15 @@ EmulatorProcess::EmulatorProcess(const std::string& exe, const std::string& scen
   argv.push_back(nullptr);
 
   const pid_t parent = ::getpid();
-  const pid_t pid = ::fork();
+  // vfork, not fork: the daemon's memory is allocated and touched by now, and a
+  // fork would make every page of it copy-on-write, so that the loop would
+  // take a page fault on each page it writes for the first time afterwards
+  // (hundreds of them in the first seconds, stalls on a virtual machine). The
+  // child only makes system calls before execv.
+  const pid_t pid = ::vfork();
   if (pid < 0) {
     ::rmdir(dir_.c_str());
-    throw std::runtime_error(std::string("--sim: fork: ") + std::strerror(errno));
+    throw std::runtime_error(std::string("--sim: vfork: ") + std::strerror(errno));
   }
   if (pid == 0) {
     // The emulator must not outlive the daemon, however the daemon ends.
