@@ -125,7 +125,7 @@ slant_warnings(test_slantd_loop)
 set_target_properties(test_slantd_loop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
 catch_discover_tests(test_slantd_loop TEST_PREFIX "test_slantd_loop:"
                      PROPERTIES RUN_SERIAL TRUE TIMEOUT 60)
-foreach(mode height-gate nav-loss bad-input unplug slow-disk deadlines)
+foreach(mode height-gate nav-loss bad-input unplug slow-disk links deadlines)
   add_test(NAME slantd_${mode}
            COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_peer.py ${mode}
                    $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}

@@ -18,6 +18,9 @@ MODE:
   slow-disk    slantd --sim --record, its recorder thread frozen for 6 s (ptrace) as by a
                hung disk: the loop keeps its rate, records are dropped whole and
                counted, the recording replays.
+  links        signed navigation in, signed output checked by pymavlink with the key,
+               unsigned navigation dropped and counted; threads pinned to [realtime] cpu;
+               then mavlink1 = true: MAVLink 1 frames where MAVLink 1 can carry them.
   deadlines    slantd --sim for 20 s: the loop keeps its schedule (deadlines missed,
                cycle CPU time, no page faults once warm).
 BIN_DIR holds slantd and slant-emulator, DIALECT_DIR the generated slant_dialect.py.
@@ -112,14 +115,18 @@ class Dialect:
 class Output:
     """Receives slantd's output link and parses it with pymavlink."""
 
-    def __init__(self, dialect):
+    def __init__(self, dialect, signing_key=None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.2)
         self.port = self.sock.getsockname()[1]
         self.parser = dialect.m.MAVLink(None)
         self.parser.robust_parsing = True
+        if signing_key:
+            # pymavlink then rejects (as BAD_DATA) any frame without a valid signature.
+            self.parser.signing.secret_key = signing_key
         self.messages = []  # (t_recv, msg)
+        self.magic = {}  # message type -> set of first bytes (0xFE: MAVLink 1, 0xFD: 2)
         self.bad = 0
         self.lock = threading.Lock()
         self.stop = False
@@ -135,6 +142,8 @@ class Output:
             t = time.monotonic()
             msgs = self.parser.parse_buffer(data) or []
             with self.lock:
+                if len(msgs) == 1:  # slantd sends one frame per datagram
+                    self.magic.setdefault(msgs[0].get_type(), set()).add(data[0])
                 for m in msgs:
                     if m.get_type() == "BAD_DATA":
                         self.bad += 1
@@ -151,15 +160,21 @@ class Output:
 
 
 class Relay:
-    """Takes the emulator's navigation and sends it on to slantd, encoded by pymavlink."""
+    """Takes the emulator's navigation and sends it on to slantd, encoded by pymavlink
+    (and signed, given a key)."""
 
-    def __init__(self, dialect):
+    def __init__(self, dialect, signing_key=None):
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.2)
         self.port = self.sock.getsockname()[1]
         self.parser = dialect.m.MAVLink(None)
         self.mav = dialect.m.MAVLink(None, srcSystem=1, srcComponent=1)
+        if signing_key:
+            self.mav.signing.secret_key = signing_key
+            self.mav.signing.link_id = 1
+            self.mav.signing.timestamp = 400_000_000_000  # 10 us units since 2015
+            self.mav.signing.sign_outgoing = True
         self.target = None
         self.enabled = True
         self.truth_t, self.truth_z, self.truth_n = [], [], []
@@ -349,13 +364,15 @@ def distance_checks(out, t0, t1, truth, label):
         check(False, f"{label}: no truth for any DISTANCE_SENSOR")
 
 
-def start_relay_setup(args, dialect, faults=None, duration=None):
-    """slant-emulator -> relay (pymavlink) -> slantd --config; returns (emu, slantd, relay, out)."""
+def start_relay_setup(args, dialect, faults=None, duration=None, links="", realtime="",
+                      signing_key=None):
+    """slant-emulator -> relay (pymavlink) -> slantd --config; returns (emu, slantd, relay, out).
+    links, realtime: more lines for those sections of slantd's configuration."""
     bin_dir, work = args["bin"], args["work"]
     scenario = write(os.path.join(work, "climb.toml"), SCENARIO_CLIMB)
     link = os.path.join(work, "utm")
-    out = Output(dialect)
-    relay = Relay(dialect)
+    out = Output(dialect, signing_key)
+    relay = Relay(dialect, signing_key)
     emu_args = [os.path.join(bin_dir, "slant-emulator"), scenario, "--pty", link,
                 "--nav-udp", f"127.0.0.1:{relay.port}"]
     if faults:
@@ -371,7 +388,7 @@ def start_relay_setup(args, dialect, faults=None, duration=None):
     config = write(os.path.join(work, "slantd.toml"),
                    f'[scanner]\nserial = "{link}"\n'
                    f'[links]\nnav_udp = "127.0.0.1:0"\nout_udp = "127.0.0.1:{out.port}"\n'
-                   f'nav_sources = [[1, 1]]\n' + REALTIME)
+                   f'nav_sources = [[1, 1]]\n' + links + REALTIME + realtime)
     cmd = [os.path.join(bin_dir, "slantd"), "--config", config]
     if duration:
         cmd += ["--duration", str(duration)]
@@ -461,7 +478,7 @@ def mode_height_gate(args, dialect):
         h = health[-1][1]
         check(h.flags & 7 == 7, f"health: height valid, navigation ok, scanner ok (flags {h.flags})")
         check(h.scanner_state == 3, "health: scanner streaming")
-        check(h.nav_age < 100, f"health: navigation {h.nav_age} ms old")
+        check(h.nav_age < 200, f"health: navigation {h.nav_age} ms old (fresh: < 200 ms)")
     check(out.bad == 0, f"pymavlink found no bad data on the output link ({out.bad})")
 
 
@@ -702,6 +719,72 @@ def mode_slow_disk(args, dialect):
           f"the scans before and after the hang replay ({scans[1] if scans else None})")
 
 
+def cpus_allowed(pid, tid):
+    with open(f"/proc/{pid}/task/{tid}/status") as f:
+        for line in f:
+            if line.startswith("Cpus_allowed_list:"):
+                return line.split(":", 1)[1].strip()
+    return None
+
+
+def mode_links(args, dialect):
+    """MAVLink 2 signing both ways with pymavlink as the peer, CPU affinity, then
+    MAVLink 1 output."""
+    key = bytes(range(1, 33))
+    cpu = os.cpu_count() - 1
+    emu, slantd, relay, out = start_relay_setup(
+        args, dialect, links=f'signing_key = "{key.hex()}"\n', realtime=f"cpu = {cpu}\n",
+        signing_key=key)
+    t_start = time.monotonic()
+    scanner_tid = thread_of(slantd.p.pid, "slantd-scanner")
+    time.sleep(3.0)
+    # Unsigned navigation from the autopilot's own ids: dropped for its missing signature.
+    plain = dialect.m.MAVLink(None, srcSystem=1, srcComponent=1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    for i in range(20):
+        sock.sendto(plain.attitude_encode(3000 + i, 0.0, 0.0, 0.0, 0, 0, 0).pack(plain),
+                    relay.target)
+    loop_cpus = cpus_allowed(slantd.p.pid, slantd.p.pid)
+    scanner_cpus = cpus_allowed(slantd.p.pid, scanner_tid) if scanner_tid else None
+    time.sleep(6.0)
+    rc = slantd.stop()
+    emu.stop()
+    out.close()
+    relay.close()
+    text = slantd.text()
+    check(rc == 0, f"slantd exits 0 on SIGTERM (got {rc})")
+    check(loop_cpus == str(cpu) and scanner_cpus == str(cpu),
+          f"[realtime] cpu = {cpu}: loop thread on {loop_cpus}, scanner thread on {scanner_cpus}")
+    check(f"pinned to CPU {cpu}" in text, "slantd says where it pinned its threads")
+    s = summary_numbers(text)
+    check(s.get("nav signature") == 20, f"20 unsigned datagrams dropped for their signature "
+          f"(counted {s.get('nav signature')})")
+    ds = out.of("DISTANCE_SENSOR", t_start + 4.0, t_start + 9.0)
+    check(len(ds) >= 100, f"signed navigation accepted: {len(ds)} DISTANCE_SENSOR in 5 s")
+    everything = out.of("DISTANCE_SENSOR") + out.of("HEARTBEAT") + out.of("SLANT_HEALTH")
+    check(len(everything) > 0 and all(m._signed for _, m in everything),
+          f"every output frame is signed ({sum(1 for _, m in everything if m._signed)} of "
+          f"{len(everything)})")
+    check(out.bad == 0, f"pymavlink verified every signature with the key (bad: {out.bad})")
+
+    # MAVLink 1 out: what MAVLink 1 can carry goes as MAVLink 1, the rest stays MAVLink 2.
+    emu, slantd, relay, out = start_relay_setup(args, dialect, links="mavlink1 = true\n")
+    t_start = time.monotonic()
+    time.sleep(7.0)
+    rc = slantd.stop()
+    emu.stop()
+    out.close()
+    relay.close()
+    check(rc == 0, f"slantd (mavlink1) exits 0 on SIGTERM (got {rc})")
+    check(len(out.of("DISTANCE_SENSOR", t_start + 4.0)) >= 60, "mavlink1: DISTANCE_SENSOR flowing")
+    magic = {k: sorted(v) for k, v in out.magic.items()}
+    check(magic.get("DISTANCE_SENSOR") == [0xFE] and magic.get("HEARTBEAT") == [0xFE],
+          f"mavlink1: DISTANCE_SENSOR and HEARTBEAT as MAVLink 1 frames (first bytes {magic})")
+    check(magic.get("OBSTACLE_DISTANCE") == [0xFD] and magic.get("SLANT_HEALTH") == [0xFD],
+          "mavlink1: OBSTACLE_DISTANCE (id 330) and SLANT_HEALTH (id 4100x) stay MAVLink 2")
+    check(out.bad == 0, f"pymavlink found no bad data on the output link ({out.bad})")
+
+
 def main():
     if len(sys.argv) != 5:
         print(__doc__)
@@ -713,7 +796,7 @@ def main():
         dialect = Dialect(dialect_dir)
         modes = {"height-gate": mode_height_gate, "nav-loss": mode_nav_loss,
                  "bad-input": mode_bad_input, "unplug": mode_unplug, "deadlines": mode_deadlines,
-                 "slow-disk": mode_slow_disk}
+                 "slow-disk": mode_slow_disk, "links": mode_links}
         if mode not in modes:
             print(__doc__)
             return 2

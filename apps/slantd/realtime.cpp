@@ -47,6 +47,8 @@ std::vector<std::string> apply_thread_realtime(const RealtimeConfig& rt, const c
       if (e != 0) {
         lines.push_back(who + "pinning to cpu " + std::to_string(rt.cpu) + " failed: " +
                         std::strerror(e) + "; running on any CPU");
+      } else {
+        lines.push_back(who + "pinned to CPU " + std::to_string(rt.cpu));
       }
     }
   }
