@@ -141,6 +141,7 @@ BoxMerger::BoxMerger(const BoxConfig& config) : config_(config) {
   touched_.reserve(cap);
   large_.reserve(kMaxLarge);
   cells_.resize(next_pow2(cap * 8));
+  while ((std::size_t{1} << (64 - cell_shift_)) < cells_.size()) --cell_shift_;
   entries_.resize(cap * 32);
 }
 
@@ -162,8 +163,14 @@ BoxMerger::CellRange BoxMerger::shell_cells(const Box& b, double margin) const {
 BoxMerger::Cell* BoxMerger::find_cell(std::int32_t x, std::int32_t y, bool create) {
   const std::int64_t key = cell_key(x, y);
   const std::size_t mask = cells_.size() - 1;
-  std::size_t i = static_cast<std::size_t>(static_cast<std::uint64_t>(key) * 0x9E3779B97F4A7C15ull >> 17) & mask;
+  // Fibonacci hashing: the top bits of the product depend on every bit of the
+  // key (its low bits would depend on y alone, and a flight along x would pile
+  // its cells into one probe chain that grows with the distance flown).
+  std::size_t i = static_cast<std::size_t>(static_cast<std::uint64_t>(key) * 0x9E3779B97F4A7C15ull >>
+                                           cell_shift_);
+  ++lookups_;
   for (std::size_t probe = 0; probe < cells_.size(); ++probe, i = (i + 1) & mask) {
+    ++probes_;
     Cell& c = cells_[i];
     if (c.stamp != generation_) {
       if (!create) return nullptr;

@@ -117,6 +117,37 @@ TEST_CASE("box memory is bounded over a long flight and lookups still work") {
   for (int i = 0; i < m.size(); ++i) CHECK(m[i].max_ned.x() > 0.5 * 59999 - 40.5);
 }
 
+TEST_CASE("index lookups stay short however far the flight goes") {
+  // Two fence lines along the flight (fixed east, every 0.5 m north): the cells
+  // differ in x only, which a hash of the key's low bits would pile into one
+  // probe chain growing with the distance flown.
+  BoxMerger m;  // default capacity and retirement
+  const auto probes_per_lookup = [&m](std::uint64_t lookups0, std::uint64_t probes0) {
+    return static_cast<double>(m.index_probes() - probes0) /
+           static_cast<double>(std::max<std::uint64_t>(1, m.index_lookups() - lookups0));
+  };
+  std::uint64_t lookups0 = 0, probes0 = 0;
+  double first = 0.0;
+  for (int s = 0; s < 40000; ++s) {  // 20 km
+    const double n = 0.5 * s;
+    m.begin_scan(s);
+    m.add_point(Eigen::Vector3d(n + 14.0, 5.0, -0.5));
+    m.add_point(Eigen::Vector3d(n + 14.0, -5.0, -0.5));
+    m.end_scan(Eigen::Vector3d(n, 0, -3));
+    if (s == 1000) {
+      first = probes_per_lookup(0, 0);
+    }
+    if (s == 39000) {
+      lookups0 = m.index_lookups();
+      probes0 = m.index_probes();
+    }
+  }
+  const double last = probes_per_lookup(lookups0, probes0);
+  INFO("probes per lookup: first 1000 scans " << first << ", last 1000 " << last);
+  CHECK(first < 2.0);
+  CHECK(last < 2.0);
+}
+
 TEST_CASE("a large box (wall) is found and merged like any other") {
   BoxMerger m;
   m.begin_scan(1);

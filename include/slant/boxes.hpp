@@ -89,6 +89,10 @@ class BoxMerger {
   std::uint64_t boxes_created() const { return created_; }
   std::uint64_t boxes_merged() const { return merged_; }
   std::uint64_t boxes_retired() const { return retired_; }
+  // Lookups in the grid index and the slots they probed, since construction:
+  // the index's health (probes per lookup stay near 1 however long the flight).
+  std::uint64_t index_lookups() const { return lookups_; }
+  std::uint64_t index_probes() const { return probes_; }
   const BoxConfig& config() const { return config_; }
 
  private:
@@ -130,12 +134,14 @@ class BoxMerger {
   std::vector<Entry> entries_;
   std::size_t cells_used_ = 0;
   std::size_t entries_used_ = 0;
+  int cell_shift_ = 64;  // 64 - log2(cells_.size()): the hash takes the product's top bits
   std::uint32_t generation_ = 1;
   bool index_overflow_ = false;  // then lookups fall back to a scan over alive boxes
   std::int64_t scan_ = 0;
   std::uint32_t next_id_ = 1;
   int last_slot_ = -1;  // consecutive points mostly hit the same box
   std::uint64_t created_ = 0, merged_ = 0, retired_ = 0;
+  std::uint64_t lookups_ = 0, probes_ = 0;
 };
 
 }  // namespace slant
