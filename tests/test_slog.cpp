@@ -37,7 +37,9 @@ struct Expected {
   Channel channel;
   std::int64_t t_ns;
   std::vector<std::uint8_t> payload;
-  std::uint64_t offset = 0;  // where the writer put it
+  std::uint64_t offset = 0;  // where the writer put it (a file offset, as the reader reports it)
+  // The same as an index into the file's bytes in memory (size_t is 32 bits on armhf).
+  std::size_t at() const { return static_cast<std::size_t>(offset); }
 };
 
 // A fresh directory per test run under the build tree, removed at exit.
@@ -258,7 +260,7 @@ TEST_CASE("slog bad header is a clear error naming the file") {
     CHECK(recovering.damage()[0].skipped_bytes == expected[0].offset);
   }
   SECTION("crc error in the crc itself") {
-    bytes[expected[0].offset - 1] ^= 0x01;
+    bytes[expected[0].at() - 1] ^= 0x01;
     Reader reader;
     auto status = reader.open_memory(bytes.data(), bytes.size(), "x.slog");
     CHECK_FALSE(status.ok);
@@ -315,7 +317,7 @@ TEST_CASE("slog every bit flip in one record loses only that record") {
     for (std::size_t byte = 0; byte < size; ++byte) {
       for (int bit = 0; bit < 8; ++bit) {
         auto bytes = clean;
-        bytes[victim.offset + byte] ^= static_cast<std::uint8_t>(1u << bit);
+        bytes[victim.at() + byte] ^= static_cast<std::uint8_t>(1u << bit);
         INFO("record " << k << " byte " << byte << " bit " << bit);
         Reader reader;
         read_all(reader, bytes, expected, {k});
@@ -344,7 +346,7 @@ TEST_CASE("slog length beyond 16 MiB is damage") {
   std::vector<Expected> expected = make_records(5, 5);
   TempDir dir;
   auto bytes = write_file(dir.path / "len.slog", expected);
-  bytes[expected[2].offset + 19] = 0x01;  // len += 16 MiB
+  bytes[expected[2].at() + 19] = 0x01;  // len += 16 MiB
   Reader reader;
   read_all(reader, bytes, expected, {2});
   REQUIRE(reader.damage().size() == 1);
@@ -362,7 +364,7 @@ TEST_CASE("slog truncation at every byte of the last record") {
   const auto clean = write_file(dir.path / "trunc.slog", expected);
   const Expected& last = expected.back();
   std::vector<Expected> survivors(expected.begin(), expected.end() - 1);
-  for (std::size_t cut = last.offset; cut < clean.size(); ++cut) {
+  for (std::size_t cut = last.at(); cut < clean.size(); ++cut) {
     INFO("cut at " << cut);
     std::vector<std::uint8_t> bytes(clean.begin(), clean.begin() + static_cast<long>(cut));
     Reader reader;
@@ -394,7 +396,7 @@ TEST_CASE("slog payload holding REC1 is not mistaken for a record") {
 
   // Damage before it: the scan for the next record passes the fake one.
   auto bytes = clean;
-  bytes[expected[2].offset + 21] ^= 0x40;
+  bytes[expected[2].at() + 21] ^= 0x40;
   Reader before;
   read_all(before, bytes, expected, {2});
   REQUIRE(before.damage().size() == 1);
@@ -402,7 +404,7 @@ TEST_CASE("slog payload holding REC1 is not mistaken for a record") {
 
   // Damage to it: the scan passes its inner REC1s and finds record 4.
   bytes = clean;
-  bytes[expected[3].offset + 10] ^= 0x01;
+  bytes[expected[3].at() + 10] ^= 0x01;
   Reader itself;
   read_all(itself, bytes, expected, {3});
   REQUIRE(itself.damage().size() == 1);
@@ -457,9 +459,9 @@ TEST_CASE("slog two damaged stretches are reported separately") {
   std::vector<Expected> expected = make_records(20, 10);
   TempDir dir;
   auto bytes = write_file(dir.path / "two.slog", expected);
-  bytes[expected[5].offset + 9] ^= 0x80;
-  bytes[expected[6].offset + 0] = 'X';
-  bytes[expected[15].offset + 22] ^= 0x02;
+  bytes[expected[5].at() + 9] ^= 0x80;
+  bytes[expected[6].at() + 0] = 'X';
+  bytes[expected[15].at() + 22] ^= 0x02;
   Reader reader;
   read_all(reader, bytes, expected, {5, 6, 15});
   REQUIRE(reader.damage().size() == 2);
@@ -656,17 +658,17 @@ TEST_CASE("slog random damage never loses an intact record") {
     // Where each intact record now starts: find its original bytes, in order.
     std::vector<Expected> survivors;
     {
-      std::size_t search_from = clean.size() > 0 ? expected[0].offset : 0;
+      std::size_t search_from = clean.size() > 0 ? expected[0].at() : 0;
       for (std::size_t i = 0; i < expected.size(); ++i) {
         if (victim[i]) continue;
-        const auto* begin = clean.data() + expected[i].offset;
+        const auto* begin = clean.data() + expected[i].at();
         const auto* end = begin + record_size(expected[i]);
         auto it =
             std::search(bytes.begin() + static_cast<long>(search_from), bytes.end(), begin, end);
         REQUIRE(it != bytes.end());
         Expected e = expected[i];
         e.offset = static_cast<std::uint64_t>(it - bytes.begin());
-        search_from = e.offset + record_size(e);
+        search_from = e.at() + record_size(e);
         survivors.push_back(e);
       }
     }
