@@ -1,9 +1,17 @@
 // slant-bench-callgrind: the work whose instructions bench/callgrind.sh counts.
 //   slant-bench-callgrind pipeline|scip|replay [ROUNDS]
+//   slant-bench-callgrind flatcost [MINUTES]
 // Flies imav2010-clutter in memory (set-up, not counted: callgrind collects only
 // inside the function named by --toggle-collect), then runs ROUNDS passes over
 // its 480 scans through the Pipeline, the ScipParser or the whole OnboardChain,
 // and prints how many scans went through, for the per-scan division.
+// flatcost flies the long straight flight of BM_FlatCost (MINUTES, 30) and
+// counts Pipeline::process() in its first and its last minute only, through
+// callgrind's client requests (run with --instr-atstart=no --collect-atstart=no:
+// the 28 minutes between run uninstrumented, at a fraction of the cost); it
+// dumps one profile per minute, "first-minute" and "last-minute".
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -13,6 +21,12 @@
 #include "onboard_chain.hpp"
 #include "slant/hokuyo/parser.hpp"
 #include "slant/pipeline.hpp"
+
+// Debian's valgrind package has the header; the other modes need no client requests.
+#if __has_include(<valgrind/callgrind.h>)
+#include <valgrind/callgrind.h>
+#define SLANT_HAVE_CALLGRIND_H 1
+#endif
 
 namespace {
 
@@ -24,12 +38,69 @@ class Sink : public slant::hokuyo::ScipListener {
   long scans = 0, errors = 0;
 };
 
+// The per-scan instructions of the first and the last minute of a long flight.
+#ifdef SLANT_HAVE_CALLGRIND_H
+int flat_cost(double minutes) {
+  const slant::sim::Scenario s = slant::bench::long_clutter_scenario(minutes * 60.0);
+  const slant::Config config = slant::bench::config_for(s);
+  slant::bench::FlightStream stream(s);
+  const std::int64_t total = stream.simulator().scan_count();
+  const auto minute = static_cast<std::int64_t>(std::llround(60.0 * s.sensor.rate_hz));
+  auto pipeline = std::make_unique<slant::Pipeline>(config.pipeline);
+  auto nav = std::make_unique<slant::NavBuffer>();
+  std::int64_t index = 0, first = 0, last = 0;
+  slant::bench::FlightEvent e;
+  CALLGRIND_START_INSTRUMENTATION;
+  while (stream.next(e)) {
+    if (e.kind == slant::bench::FlightEvent::Kind::kNav) {
+      nav->add(stream.attitude());
+      nav->add(stream.position());
+      continue;
+    }
+    if (index == total - minute) CALLGRIND_START_INSTRUMENTATION;
+    const bool counted = index < minute || index >= total - minute;
+    if (counted) CALLGRIND_TOGGLE_COLLECT;
+    pipeline->process(stream.scan(), *nav);
+    if (counted) CALLGRIND_TOGGLE_COLLECT;
+    if (index < minute) ++first;
+    if (index >= total - minute) ++last;
+    ++index;
+    if (index == minute) {
+      CALLGRIND_DUMP_STATS_AT("first-minute");
+      CALLGRIND_STOP_INSTRUMENTATION;
+    }
+  }
+  CALLGRIND_DUMP_STATS_AT("last-minute");
+  std::printf("scans %lld\nfirst %lld\nlast %lld\nboxes_created %lld\nboxes_retired %lld\n",
+              static_cast<long long>(index), static_cast<long long>(first),
+              static_cast<long long>(last),
+              static_cast<long long>(pipeline->boxes().boxes_created()),
+              static_cast<long long>(pipeline->boxes().boxes_retired()));
+  return 0;
+}
+#else
+int flat_cost(double) {
+  std::fprintf(stderr, "slant-bench-callgrind: built without valgrind/callgrind.h (Debian: valgrind)\n");
+  return 1;
+}
+#endif
+
 }  // namespace
 
 int main(int argc, char** argv) {
   if (argc < 2 || argc > 3) {
-    std::fprintf(stderr, "usage: slant-bench-callgrind pipeline|scip|replay [ROUNDS]\n");
+    std::fprintf(stderr,
+                 "usage: slant-bench-callgrind pipeline|scip|replay [ROUNDS]\n"
+                 "       slant-bench-callgrind flatcost [MINUTES]\n");
     return 2;
+  }
+  if (std::strcmp(argv[1], "flatcost") == 0) {
+    const double minutes = argc == 3 ? std::atof(argv[2]) : 30.0;
+    if (!(minutes >= 2.0)) {
+      std::fprintf(stderr, "slant-bench-callgrind: flatcost needs at least 2 minutes\n");
+      return 2;
+    }
+    return flat_cost(minutes);
   }
   const int rounds = argc == 3 ? std::atoi(argv[2]) : 1;
   const slant::sim::Scenario s = slant::bench::clutter_scenario();

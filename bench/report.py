@@ -41,8 +41,10 @@ def main(argv):
     if os.path.exists(argv[2]):
         with open(argv[2]) as f:
             for line in f:
-                mode, per_scan, scans = line.split()
-                instr[mode] = int(per_scan)
+                mode, value, scans = line.split()
+                instr[mode] = float(value) if mode == "flatcost-ratio" else int(value)
+                if mode == "flatcost-ratio":
+                    instr["flatcost-minutes"] = float(scans)
 
     rows = []  # (measure, value, target, verdict)
 
@@ -65,11 +67,17 @@ def main(argv):
             ">= 20,000 scans/s", r["scans_per_s"] >= 20_000)
     if "replay" in instr:
         add("replay instructions per scan (callgrind)", f"{instr['replay']:,}")
+    if "flatcost-ratio" in instr:
+        # The verdict is on instructions: CPU times of a minute on a shared VM move by
+        # +-20 % from run to run, instruction counts do not.
+        add(f"flat cost: last / first minute of a {instr['flatcost-minutes']:.0f}-minute flight, "
+            "instructions per scan (callgrind)",
+            f"{instr['flatcost-ratio']:.3f}x ({instr['flatcost-first']:,} -> {instr['flatcost-last']:,})",
+            "<= 1.2x", instr["flatcost-ratio"] <= 1.2)
     fc = runs.get("BM_FlatCost")
     if fc:
-        add(f"flat cost: last / first minute of a {fc['scans'] / 2400:.0f}-minute flight, mean",
-            f"{fc['ratio_mean']:.2f}x ({fc['first_min_mean_us']:.1f} -> {fc['last_min_mean_us']:.1f} us)",
-            "<= 1.2x", fc["ratio_mean"] <= 1.2)
+        add(f"  same, thread CPU time per scan, mean ({fc['scans'] / 2400:.0f}-minute flight)",
+            f"{fc['ratio_mean']:.2f}x ({fc['first_min_mean_us']:.1f} -> {fc['last_min_mean_us']:.1f} us)")
         add("  same, median", f"{fc['ratio_median']:.2f}x ({fc['first_min_median_us']:.1f} -> "
             f"{fc['last_min_median_us']:.1f} us)")
         add("  same, p99", f"{fc['first_min_p99_us']:.1f} -> {fc['last_min_p99_us']:.1f} us")

@@ -10,5 +10,5 @@ mkdir -p "$out"
 "$build/bin/slant-bench" --flight-minutes="${BENCH_FLIGHT_MINUTES:-30}" \
   --benchmark_filter="${BENCH_FILTER:-.}" --benchmark_counters_tabular=true \
   --benchmark_out="$out/results.json" --benchmark_out_format=json
-"$here/callgrind.sh" "$build" pipeline scip replay
+"$here/callgrind.sh" "$build" pipeline scip replay flatcost
 python3 "$here/report.py" "$out/results.json" "$out/callgrind.txt" | tee "$out/report.txt"
