@@ -1,8 +1,6 @@
 // slant-calibrate end to end: slant-sim records a calib-* scenario (its meta
 // holds the true mount), slant-calibrate runs on it as a user would, with a
 // wrong mount configured, and its printed TOML is read back.
-#include <sys/wait.h>
-
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -18,6 +16,7 @@
 #include "slant/config_file.hpp"
 #include "slant/slog/reader.hpp"
 #include "slant/slog/writer.hpp"
+#include "run_program.hpp"
 
 namespace {
 
@@ -26,32 +25,12 @@ const std::string kCalibrate = std::string(SLANT_BINARY_DIR) + "/bin/slant-calib
 const std::string kSource = std::string(SLANT_SOURCE_DIR) + "/";
 const std::string kOut = std::string(SLANT_BINARY_DIR) + "/tests/test_calibrate_cli_";
 
-struct Run {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-void spit(const std::string& path, const std::string& text) {
-  std::ofstream f(path, std::ios::binary);
-  f << text;
-}
+using Run = slant::test::ProgramRun;
+using slant::test::read_text;
+using slant::test::write_text;
 
 Run run(const std::string& program, const std::string& args, const std::string& tag) {
-  const std::string out = kOut + tag + ".stdout", err = kOut + tag + ".stderr";
-  const std::string cmd = "'" + program + "' " + args + " >'" + out + "' 2>'" + err + "'";
-  const int status = std::system(cmd.c_str());
-  Run r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
+  return slant::test::run_program(program, args, kOut + tag);
 }
 
 // Records a scenario of scenarios/ (or any path from the source dir); returns the .slog path.
@@ -67,7 +46,7 @@ std::string wrong_config(const std::string& tag, double kappa_deg, double roll_d
   const std::string path = kOut + tag + "_config.toml";
   std::ostringstream s;
   s << "[mount]\nkappa_deg = " << kappa_deg << "\nroll_deg = " << roll_deg << "\n";
-  spit(path, s.str());
+  write_text(path, s.str());
   return path;
 }
 
@@ -158,7 +137,7 @@ TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta
 
   SECTION("a --config without [mount] keeps the recording's mount") {
     const std::string cfg = kOut + "true_nomount.toml";
-    spit(cfg, "[boxes]\n");
+    write_text(cfg, "[boxes]\n");
     const Run c = calibrate(slog, "--config '" + cfg + "'", "true_nomount");
     INFO(c.out << c.err);
     REQUIRE(c.code == 0);
@@ -240,11 +219,11 @@ TEST_CASE("slant-calibrate: issue 7 row: calibration-flat (kappa 13.5) with the 
 TEST_CASE("slant-calibrate: a damaged recording: one line per damage, the estimate from "
           "what is intact") {
   const std::string slog = record("scenarios/calib-flat.toml", "damaged");
-  std::string bytes = slurp(slog);
+  std::string bytes = read_text(slog);
   REQUIRE(bytes.size() > 100000);
   for (std::size_t at : {bytes.size() / 3, bytes.size() * 2 / 3})
     for (std::size_t i = 0; i < 200; ++i) bytes[at + i] = 'U';
-  spit(slog, bytes);
+  write_text(slog, bytes);
   const Run r = calibrate(slog, wrong("damaged"), "damaged");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
@@ -296,7 +275,7 @@ TEST_CASE("slant-calibrate: an unreadable recording or configuration exits 1 wit
   CHECK(missing.out.empty());
 
   const std::string junk = kOut + "junk.slog";
-  spit(junk, "this is not a recording\n");
+  write_text(junk, "this is not a recording\n");
   const Run bad = calibrate(junk, "", "junk");
   CHECK(bad.code == 1);
   CHECK(count_lines(bad.err) == 1);
@@ -304,7 +283,7 @@ TEST_CASE("slant-calibrate: an unreadable recording or configuration exits 1 wit
 
   const std::string slog = record("scenarios/calib-flat.toml", "badcfg");
   const std::string cfg = kOut + "badcfg.toml";
-  spit(cfg, "[mount]\nkappa_deg = \"twelve\"\n");
+  write_text(cfg, "[mount]\nkappa_deg = \"twelve\"\n");
   const Run c = calibrate(slog, "--config '" + cfg + "'", "badcfg");
   CHECK(c.code == 1);
   CHECK(count_lines(c.err) == 1);

@@ -1,7 +1,5 @@
 // slant-sim end to end: run the program on a scenario, read the recording back
 // with the project's own reader and parsers, and check it against the simulator.
-#include <sys/wait.h>
-
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -18,6 +16,7 @@
 #include "slant/mavlink/nav_decoder.hpp"
 #include "slant/sim/simulator.hpp"
 #include "slant/slog/reader.hpp"
+#include "run_program.hpp"
 
 namespace {
 
@@ -25,28 +24,12 @@ const std::string kSim = std::string(SLANT_BINARY_DIR) + "/bin/slant-sim";
 const std::string kScenarios = std::string(SLANT_SOURCE_DIR) + "/scenarios/";
 const std::string kOut = std::string(SLANT_BINARY_DIR) + "/tests/test_sim_cli_";
 
-struct Run {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string slurp(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::ostringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+using Run = slant::test::ProgramRun;
+using slant::test::read_text;
 
 // Runs slant-sim with `args` in a shell, capturing stdout and stderr.
 Run run_sim(const std::string& args, const std::string& tag) {
-  const std::string out = kOut + tag + ".stdout", err = kOut + tag + ".stderr";
-  const std::string cmd = "'" + kSim + "' " + args + " >'" + out + "' 2>'" + err + "'";
-  const int status = std::system(cmd.c_str());
-  Run r;
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
+  return slant::test::run_program(kSim, args, kOut + tag);
 }
 
 std::vector<std::string> lines_of(const std::string& text) {
@@ -190,7 +173,7 @@ TEST_CASE("slant-sim: imav2010 recording reads back: channels, SCIP scans, MAVLi
   CHECK(nav_decoder.counters().total_dropped() == 0);
 
   // Truth: the header of scenario.md, one row per scan, t_s = the scan record's time.
-  const std::vector<std::string> rows = lines_of(slurp(truth_path));
+  const std::vector<std::string> rows = lines_of(read_text(truth_path));
   REQUIRE(rows.size() == 481);
   CHECK(rows[0] == "t_s,scan,n,e,d,roll_deg,pitch_deg,yaw_deg,hag_m");
   for (std::size_t i = 1; i < rows.size(); ++i) {
