@@ -7,17 +7,43 @@ every scan's values against what the emulator says it sent. Exit 0 when all agre
 
 hokuyolx quirks handled here: its constructor would send %ST (UST only) for the
 time sync, so it is built with tsync=False; its timestamps are compared raw
-(convert_time=False) since the clock conversion also calls %ST.
+(convert_time=False) since the clock conversion also calls %ST. Its reader takes
+whatever one recv() returns as one message: when a client that fell behind finds
+two messages in the socket at once (an MD echo and the first scan, on a loaded
+machine or with the emulator under qemu), it reads them as one and fails on the
+empty line between. FramedHokuyoLX below returns one message at a time instead.
 """
 import csv
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import tempfile
 import time
 
 import hokuyolx
+import hokuyolx.exceptions
+
+
+class FramedHokuyoLX(hokuyolx.HokuyoLX):
+    """hokuyolx with its receive split at the SCIP message end (an empty line)."""
+
+    def _recv(self, header=None):
+        pending = getattr(self, "_pending", b"")
+        try:
+            while True:
+                while b"\n\n" not in pending:
+                    pending += self._sock.recv(self.buf)
+                message, pending = pending.split(b"\n\n", 1)
+                lines = message.decode("ascii").split("\n")
+                if header is None or lines[0] == header:
+                    break
+        except socket.timeout:
+            raise hokuyolx.exceptions.HokuyoException("Connection timeout")
+        finally:
+            self._pending = pending
+        return lines
 
 
 def fail(why):
@@ -66,7 +92,7 @@ def main():
             fail("emulator did not start: %r" % line)
         port = int(line.strip().rsplit(":", 1)[1])
 
-        laser = hokuyolx.HokuyoLX(addr=("127.0.0.1", port), tsync=False, convert_time=False,
+        laser = FramedHokuyoLX(addr=("127.0.0.1", port), tsync=False, convert_time=False,
                                   activate=True, info=True, timeout=5)
         if laser.model != "UTM-30LX" or laser.amin != 0 or laser.amax != 1080 or laser.aforw != 540:
             fail("PP read by hokuyolx: model %s, steps %s..%s, front %s" % (
