@@ -181,6 +181,25 @@ double median_abs(std::vector<double> e) {
   return e[e.size() / 2];
 }
 
+
+// The common set-up of the fault tests: the emulator on a pty in a fresh
+// directory, with the given faults, and a driver with default settings on it.
+struct PtyRig {
+  explicit PtyRig(const std::string& faults)
+      : emu(pty_config(dir, faults)),
+        driver(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, rec) {}
+  static EmulatorConfig pty_config(const TempDir& d, const std::string& faults) {
+    EmulatorConfig cfg = base_config();
+    cfg.pty_link = d.link();
+    cfg.faults = parse_faults(faults);
+    return cfg;
+  }
+  const TempDir dir;
+  RunningEmulator emu;
+  Recorder rec;
+  HokuyoDriver driver;
+};
+
 }  // namespace
 
 TEST_CASE("driver: end to end over a real pty, clock drifting +100 ppm") {
@@ -243,13 +262,10 @@ TEST_CASE("driver: end to end over loopback TCP with intensities, clock drifting
 }
 
 TEST_CASE("driver: unplug and replug - fault named, streaming again within 1 s") {
-  const TempDir dir;
-  EmulatorConfig cfg = base_config();
-  cfg.pty_link = dir.link();
-  cfg.faults = parse_faults("unplug@1.5:1.0");
-  RunningEmulator emu(cfg);
-  Recorder rec;
-  HokuyoDriver d(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, rec);
+  PtyRig rig("unplug@1.5:1.0");
+  RunningEmulator& emu = rig.emu;
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
   drive(d, 4.5);
   const auto link = emu->link_events();
   std::int64_t replug = -1;
@@ -268,13 +284,10 @@ TEST_CASE("driver: unplug and replug - fault named, streaming again within 1 s")
 }
 
 TEST_CASE("driver: corrupted bytes - zero corrupted scans accepted, rejections counted") {
-  const TempDir dir;
-  EmulatorConfig cfg = base_config();
-  cfg.pty_link = dir.link();
-  cfg.faults = parse_faults("corrupt=5e-5,seed=3");
-  RunningEmulator emu(cfg);
-  Recorder rec;
-  HokuyoDriver d(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, rec);
+  PtyRig rig("corrupt=5e-5,seed=3");
+  RunningEmulator& emu = rig.emu;
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
   drive(d, 5.0);
   const Match m = compare(rec, *emu);
   const ScipCounters& pc = d.parser_counters();
@@ -292,13 +305,9 @@ TEST_CASE("driver: corrupted bytes - zero corrupted scans accepted, rejections c
 }
 
 TEST_CASE("driver: a sensor left in time-adjust mode is brought back (QT 0E -> TM2)") {
-  const TempDir dir;
-  EmulatorConfig cfg = base_config();
-  cfg.pty_link = dir.link();
-  cfg.faults = parse_faults("tm-mode");
-  RunningEmulator emu(cfg);
-  Recorder rec;
-  HokuyoDriver d(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, rec);
+  PtyRig rig("tm-mode");
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
   drive(d, 1.5);
   CHECK(d.streaming());
   CHECK(rec.scans.size() >= 20);
@@ -309,13 +318,10 @@ TEST_CASE("driver: a sensor left in time-adjust mode is brought back (QT 0E -> T
 }
 
 TEST_CASE("driver: error status and a silent stall are named and recovered") {
-  const TempDir dir;
-  EmulatorConfig cfg = base_config();
-  cfg.pty_link = dir.link();
-  cfg.faults = parse_faults("status@1.5:21,stall@3.0");
-  RunningEmulator emu(cfg);
-  Recorder rec;
-  HokuyoDriver d(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, rec);
+  PtyRig rig("status@1.5:21,stall@3.0");
+  RunningEmulator& emu = rig.emu;
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
   drive(d, 5.0);
   CHECK(rec.faults(DriverFault::kErrorStatus) == 1);
   CHECK(rec.faults(DriverFault::kStreamStalled) == 1);
@@ -335,13 +341,10 @@ TEST_CASE("driver: error status and a silent stall are named and recovered") {
 }
 
 TEST_CASE("driver: a hardware-fault status is cleared with RS") {
-  const TempDir dir;
-  EmulatorConfig cfg = base_config();
-  cfg.pty_link = dir.link();
-  cfg.faults = parse_faults("status@1.2:55");
-  RunningEmulator emu(cfg);
-  Recorder rec;
-  HokuyoDriver d(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, rec);
+  PtyRig rig("status@1.2:55");
+  RunningEmulator& emu = rig.emu;
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
   drive(d, 3.0);
   CHECK(rec.faults(DriverFault::kErrorStatus) >= 1);
   CHECK(rec.streaming_events() == 2);
@@ -365,13 +368,9 @@ TEST_CASE("driver: TCP connection dropped - named as a reset, reconnected") {
 }
 
 TEST_CASE("driver: a hung sensor - stall, timeouts, recovery once it answers again") {
-  const TempDir dir;
-  EmulatorConfig cfg = base_config();
-  cfg.pty_link = dir.link();
-  cfg.faults = parse_faults("hang@1.2:1.5");
-  RunningEmulator emu(cfg);
-  Recorder rec;
-  HokuyoDriver d(std::make_unique<SerialTransport>(dir.link()), DriverConfig{}, rec);
+  PtyRig rig("hang@1.2:1.5");
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
   drive(d, 5.5);
   CHECK(rec.faults(DriverFault::kStreamStalled) == 1);
   CHECK(rec.faults(DriverFault::kTimeout) >= 1);
