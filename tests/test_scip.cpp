@@ -18,18 +18,7 @@
 #include "slant/hokuyo/sensor_info.hpp"
 
 // Counts heap allocations so a test can show the parser makes none per scan.
-// (g++ cannot see that this replacement new and delete are a matched pair.)
-#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "counting_new.hpp"
 
 using namespace slant;
 using namespace slant::hokuyo;
@@ -768,7 +757,7 @@ TEST_CASE("parser: no heap allocation per scan once constructed") {
   stream += std::string(500, 'z');  // a line too long
   stream += encode_scan("ME0000108001000", random_scan(rng, kMaxSteps, true));
   auto parser = std::make_unique<ScipParser>(c);
-  const long before = g_allocations.load();
+  const std::size_t before = g_allocations.load();
   for (int round = 0; round < 3; ++round) {
     for (std::size_t pos = 0; pos < stream.size(); pos += 777) {
       parser->feed(stream.data() + pos, std::min<std::size_t>(777, stream.size() - pos));

@@ -27,16 +27,7 @@ using slant::sim::World;
 using Catch::Matchers::Contains;
 
 // Counts heap allocations, to show that the warm simulation loop makes none.
-namespace {
-std::atomic<long> g_allocations{0};
-}
-void* operator new(std::size_t n) {
-  ++g_allocations;
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#include "counting_new.hpp"
 
 namespace {
 
@@ -802,10 +793,10 @@ TEST_CASE("sim: no heap allocation per event once warm") {
   SimNav nav{};
   Simulator::Event kind{};
   for (int i = 0; i < 10; ++i) REQUIRE(sim.next(kind, *scan, nav));
-  const long before = g_allocations.load();
+  const std::size_t before = g_allocations.load();
   int events = 0;
   while (sim.next(kind, *scan, nav)) ++events;
-  const long after = g_allocations.load();
+  const std::size_t after = g_allocations.load();
   CHECK(events > 150);
   CHECK(after - before == 0);
 }
