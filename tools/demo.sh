@@ -76,8 +76,14 @@ while pos + 24 <= len(data) and data[pos:pos + 4] == b"REC1":
                 first_gate = (t, m)
         elif m.get_type() == "DISTANCE_SENSOR" and t - last >= 0.5:
             last = t
-            g = "-" if gate is None else "%s: centre (%.2f, %.2f) width %.2f m, %d hits" % (
-                states.get(gate.state, "?"), gate.center_n, gate.center_e, gate.width, gate.hits)
+            if gate is None:
+                g = "-"
+            elif gate.state == 0:  # the track is over (passed and behind): no position to show
+                g = "none (gate behind)" if first_gate else "-"
+            else:
+                g = "%s: centre (%.2f, %.2f) width %.2f m, %d hits" % (
+                    states.get(gate.state, "?"), gate.center_n, gate.center_e, gate.width,
+                    gate.hits)
             print("%7.2f %8.2f m  %s" % (t, m.current_distance / 100.0, g))
 if first_gate:
     t, m = first_gate
