@@ -162,6 +162,7 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
   const std::uint32_t no_object = static_cast<std::uint32_t>(slant::RangeCode::kNoObject);
   const std::uint32_t too_near = static_cast<std::uint32_t>(slant::RangeCode::kTooNear);
   std::fill(out.range_mm.begin(), out.range_mm.end(), no_object);
+  std::fill(out.hit.begin(), out.hit.end(), World::kHitNothing);
 
   for (int k = sn.first_step; k <= sn.last_step; ++k) {
     const double t_s = step_time(k);
@@ -189,6 +190,7 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
       else if (mm < min_range_mm || mm <= 5.0) value = too_near;  // 1..5 are codes
       else value = static_cast<std::uint32_t>(mm);
       if (value > too_near && hit >= 0) ++object_hits_[static_cast<std::size_t>(hit)];
+      if (value > too_near) out.hit[static_cast<std::size_t>(k)] = hit;
     }
     out.range_mm[static_cast<std::size_t>(k)] = value;
   }

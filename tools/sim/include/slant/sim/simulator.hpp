@@ -27,6 +27,10 @@ struct SimScan {
   // Steps 0..1080 (only first_step..last_step meaningful); values below DMIN are
   // codes: 1 no object / dropout / beyond max range, 2 too near.
   std::array<std::uint32_t, slant::kMaxSteps> range_mm;
+  // What each step's return came from, as truth for classification: a scenario
+  // object's index (scenario order), World::kHitGround, or World::kHitNothing
+  // where range_mm holds a code (no return, dropout, too near, beyond range).
+  std::array<std::int32_t, slant::kMaxSteps> hit;
   TruthPose truth;  // true pose at the middle of the sweep; hag_m above the ground below
 };
 
