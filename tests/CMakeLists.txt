@@ -125,15 +125,25 @@ slant_warnings(test_slantd_loop)
 set_target_properties(test_slantd_loop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
 catch_discover_tests(test_slantd_loop TEST_PREFIX "test_slantd_loop:"
                      PROPERTIES RUN_SERIAL TRUE TIMEOUT 60)
+# What the daemon tests must know of the build they run on: under qemu-user
+# (a cross build) CPU times are the emulation's and its translator faults pages
+# in as it goes; under a sanitizer (asan/tsan presets) shadow memory is mapped
+# lazily and mlockall is intercepted as a no-op.
+set(SLANTD_TEST_ENVIRONMENT "")
+if(CMAKE_CROSSCOMPILING)
+  list(APPEND SLANTD_TEST_ENVIRONMENT "SLANTD_EMULATED=1")
+endif()
+if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=")
+  list(APPEND SLANTD_TEST_ENVIRONMENT "SLANT_SANITIZED=1")
+endif()
 foreach(mode height-gate nav-loss bad-input unplug slow-disk links deadlines)
   add_test(NAME slantd_${mode}
            COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_peer.py ${mode}
                    $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}
                    ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
   set_tests_properties(slantd_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
-  if(CMAKE_CROSSCOMPILING)
-    # The target's binaries run under qemu-user: CPU times are the emulation's.
-    set_tests_properties(slantd_${mode} PROPERTIES ENVIRONMENT "SLANTD_EMULATED=1")
+  if(SLANTD_TEST_ENVIRONMENT)
+    set_tests_properties(slantd_${mode} PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
   endif()
 endforeach()
 # Exit codes and one-line messages of cli.md.
@@ -161,15 +171,22 @@ add_test(NAME slantd_cli:realtime_without_rights_says_so
                           --config ${PROJECT_SOURCE_DIR}/apps/slantd/slantd.toml 2>&1); rc=$?; \
                           echo \"$out\"; [ $rc -eq 0 ] && \
                           echo \"$out\" | grep -q 'SCHED_FIFO priority 50 not set: Operation not permitted' && \
-                          echo \"$out\" | grep -q 'mlockall failed' && \
+                          { [ -n \"$SLANT_SANITIZED\" ] || echo \"$out\" | grep -q 'mlockall failed'; } && \
                           echo \"$out\" | grep -q 'summary: '")
 set_tests_properties(slantd_cli:realtime_without_rights_says_so PROPERTIES TIMEOUT 30)
+if(SLANTD_TEST_ENVIRONMENT)
+  set_tests_properties(slantd_cli:realtime_without_rights_says_so PROPERTIES
+                       ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
+endif()
 # make install into a temporary prefix; a consumer project finds slant::core there.
 add_test(NAME slantd_install_find_package
          COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_install.py
                  ${PROJECT_BINARY_DIR} ${CMAKE_COMMAND} ${CMAKE_CURRENT_BINARY_DIR}/slantd-work
                  "${CMAKE_TOOLCHAIN_FILE}")
 set_tests_properties(slantd_install_find_package PROPERTIES TIMEOUT 300)
+# A consumer of a sanitized library links the sanitizer's runtime too.
+set_tests_properties(slantd_install_find_package PROPERTIES ENVIRONMENT
+                     "SLANT_CONSUMER_CXX_FLAGS=${CMAKE_CXX_FLAGS};SLANT_CONSUMER_LINKER_FLAGS=${CMAKE_EXE_LINKER_FLAGS}")
 # --- end daemon
 
 # --- calibrate

@@ -117,7 +117,13 @@ def main():
         out = os.path.join(src, "build")
         gen = ["-G", "Ninja"] if shutil.which("ninja") else []
         cross = [f"-DCMAKE_TOOLCHAIN_FILE={toolchain}"] if toolchain else []
-        p = run([cmake, "-S", src, "-B", out, *gen, *cross, f"-DCMAKE_PREFIX_PATH={prefix}",
+        # The library's own build flags where they bind a consumer (a sanitizer's runtime).
+        flags = []
+        for var, env in (("CMAKE_CXX_FLAGS", "SLANT_CONSUMER_CXX_FLAGS"),
+                         ("CMAKE_EXE_LINKER_FLAGS", "SLANT_CONSUMER_LINKER_FLAGS")):
+            if os.environ.get(env, "").strip():
+                flags.append(f"-D{var}={os.environ[env]}")
+        p = run([cmake, "-S", src, "-B", out, *gen, *cross, *flags, f"-DCMAKE_PREFIX_PATH={prefix}",
                  "-DCMAKE_BUILD_TYPE=Release"])
         check(p.returncode == 0, "a consumer project configures with find_package(slant 0.1)")
         p = run([cmake, "--build", out, "-j2"])

@@ -98,9 +98,9 @@ REALTIME = "[realtime]\nfifo_priority = 20\n"
 MAX_MISSED_FRACTION = 0.10
 MAX_CYCLE_CPU_MEAN_MS = 2.0   # 8 % of the period; about 0.1-0.3 ms measured
 MAX_CYCLE_CPU_P99_MS = 12.5   # half the period
-if os.environ.get("SLANTD_EMULATED"):
-    # A cross build's binaries under qemu-user run about ten times slower: the cycle must
-    # still fit within its period.
+if os.environ.get("SLANTD_EMULATED") or os.environ.get("SLANT_SANITIZED"):
+    # A cross build's binaries under qemu-user, and a ThreadSanitizer build, run five to
+    # ten times slower: the cycle must still fit within its period.
     MAX_CYCLE_CPU_MEAN_MS = 10.0
     MAX_CYCLE_CPU_P99_MS = 20.0
 
@@ -319,7 +319,8 @@ def deadline_checks(s, label):
     slots = cycles + missed
     check(missed <= max(1, MAX_MISSED_FRACTION * slots),
           f"{label}: {missed} of {slots} deadlines missed (<= {100 * MAX_MISSED_FRACTION:.0f} %)")
-    if not os.environ.get("SLANTD_EMULATED"):  # qemu-user's translator faults as it goes
+    # qemu-user's translator and a sanitizer's shadow memory fault pages in as they go.
+    if not os.environ.get("SLANTD_EMULATED") and not os.environ.get("SLANT_SANITIZED"):
         faults = s.get("loop_page_faults", -1)
         check(faults == 0, f"{label}: loop page faults after the first second: {faults} (0)")
     mean, p99 = s.get("cpu_mean_ms", 1e9), s.get("cpu_p99_ms", 1e9)
@@ -467,15 +468,18 @@ def mode_height_gate(args, dialect):
 
     hbs = out.of("HEARTBEAT", t_start + 2, t_start + 12)
     check(8 <= len(hbs) <= 11, f"HEARTBEAT at 1 Hz: {len(hbs)} in 10 s")
+    # States are read mid-flight: the emulator starts the 12 s flight again at its end,
+    # which a slow (sanitized, emulated) build may see as a short stall.
+    mid = t_start + 8.0
     if hbs:
-        hb = hbs[-1][1]
+        hb = min(hbs, key=lambda tm: abs(tm[0] - mid))[1]
         check(hb.type == 18 and hb.autopilot == 8 and hb.system_status == 4,
               f"HEARTBEAT as an active onboard controller (type {hb.type}, autopilot "
               f"{hb.autopilot}, state {hb.system_status})")
     health = out.of("SLANT_HEALTH", t_start + 3, t_start + 12)
     check(len(health) >= 7, f"SLANT_HEALTH about once a second ({len(health)} in 9 s)")
     if health:
-        h = health[-1][1]
+        h = min(health, key=lambda tm: abs(tm[0] - mid))[1]
         check(h.flags & 7 == 7, f"health: height valid, navigation ok, scanner ok (flags {h.flags})")
         check(h.scanner_state == 3, "health: scanner streaming")
         check(h.nav_age < 200, f"health: navigation {h.nav_age} ms old (fresh: < 200 ms)")
