@@ -598,6 +598,11 @@ TEST_CASE("sensor: range codes for no return, beyond max range, too near, dropou
         CHECK(scan.range_mm[420] == 1);     // alpha -30 deg: ground 11.1 m away, beyond 10 m
         CHECK(scan.range_mm[1080] == 1);    // up and behind: nothing
         CHECK(scan.range_mm[180] == 2);     // alpha -90 deg: the post, 5 mm away
+        // The truth of what each return came from: codes came from nothing.
+        CHECK(scan.hit[540] == World::kHitGround);
+        CHECK(scan.hit[420] == World::kHitNothing);
+        CHECK(scan.hit[1080] == World::kHitNothing);
+        CHECK(scan.hit[180] == World::kHitNothing);
       },
       [](const SimNav&) {});
   CHECK(scans == 4);
@@ -609,12 +614,40 @@ TEST_CASE("sensor: range codes for no return, beyond max range, too near, dropou
   run(
       s,
       [&](const SimScan& scan) {
-        for (std::size_t k = 300; k <= 780; ++k) (scan.range_mm[k] == 1 ? dropped : hits)++;
+        for (std::size_t k = 300; k <= 780; ++k) {
+          (scan.range_mm[k] == 1 ? dropped : hits)++;
+          CHECK(scan.hit[k] == (scan.range_mm[k] == 1 ? World::kHitNothing : World::kHitGround));
+        }
       },
       [](const SimNav&) {});
   CHECK(hits + dropped == 40 * 481);
   CHECK(static_cast<double>(dropped) / static_cast<double>(hits + dropped) ==
         Approx(0.25).margin(0.015));
+}
+
+TEST_CASE("sensor: each return names what it came from (object index or ground)") {
+  Scenario s = quiet_scenario();
+  slant::sim::ObjectSpec bump, post;  // index 0: a low bump off to the side; 1: a post ahead
+  bump.center = {20.0, 20.0};
+  bump.size = {1.0, 1.0, 0.1};
+  post.center = {5.0, 0.0};
+  post.size = {0.2, 0.2, 4.0};
+  s.objects = {bump, post};
+  s.flight.waypoints = {{0.0, 0.0, -2.0}, {0.0, 0.0001, -2.0}};
+  s.flight.speed_mps = 0.0001;
+  s.flight.yaw_along_path = false;  // nose north, the post straight ahead
+  s.duration_s = 0.1;
+  int scans = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++scans;
+        CHECK(scan.hit[540] == 1);  // the centre ray meets the post's near face, 4.9 m ahead
+        CHECK(scan.range_mm[540] == Approx(4900.0 / std::cos(12.0 * kDeg)).margin(2.0));
+        CHECK(scan.hit[300] == World::kHitGround);  // 60 deg to the right: the post is not there
+      },
+      [](const SimNav&) {});
+  CHECK(scans == 4);
 }
 
 TEST_CASE("sensor: range noise has the asked sigma and is rounded to mm") {
