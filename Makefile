@@ -10,7 +10,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libbenchmark-dev python3 python3-venv rt-tests
 
 .PHONY: deps build test demo clean cross-deps cross-test cross-test-aarch64 cross-test-armhf \
-  bench fuzz fuzz-deps sanitize sanitize-thread
+  bench bench-deps fuzz fuzz-deps sanitize sanitize-thread
 
 # dpkg-query, not dpkg -s: with the cross architectures added, `dpkg -s zlib1g-dev`
 # fails as ambiguous (amd64 and arm64 instances) although it is installed.
@@ -50,7 +50,8 @@ CROSS_PACKAGES := g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user qemu-u
   zlib1g-dev:arm64 libtomlplusplus-dev:arm64 libc6:arm64 libstdc++6:arm64 \
   zlib1g-dev:armhf libtomlplusplus-dev:armhf libc6:armhf libstdc++6:armhf
 FUZZ_PACKAGES  := clang-14 libclang-rt-14-dev
-BENCH_PACKAGES := valgrind
+# libpcl-dev: the optional PCL baseline (slant-bench-pcl), large (~420 packages).
+BENCH_PACKAGES := valgrind libpcl-dev
 
 # Installs what is missing, like `deps` (apt-get, idempotent); the target
 # architectures are added to dpkg first.
@@ -86,13 +87,18 @@ cross-test-aarch64 cross-test-armhf: cross-test-%: cross-deps
 	  ctest --preset $* -j $(JOBS) $(CROSS_CTEST_ARGS); \
 	fi
 
-# Benchmarks on the host build, instruction counts under callgrind, one table.
-bench: build
-	@missing=$$(for p in $(BENCH_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+# Benchmarks on the host build, instruction counts under callgrind, the PCL
+# baseline, one table. Its packages first, so that the build finds PCL.
+bench-deps: deps
+	@missing=$$(for p in $(BENCH_PACKAGES); do \
+	  dpkg-query -W -f='$${db:Status-Abbrev}\n' $$p 2>/dev/null | grep -q '^ii' || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
+	  echo "bench-deps: installing$$(echo $$missing | sed 's/^/ /')"; \
 	  $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
+bench: bench-deps
+	$(MAKE) build
 	./bench/run.sh $(BUILD)
 
 # libFuzzer targets (clang, ASan + UBSan) in build-fuzz/, each given a short smoke run.

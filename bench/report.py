@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Prints the benchmark table against the targets of issue 6.
 
-    bench/report.py BUILD_DIR/bench/results.json BUILD_DIR/bench/callgrind.txt
+    bench/report.py BUILD_DIR/bench/results.json BUILD_DIR/bench/callgrind.txt [PCL_JSON]
 
 results.json is slant-bench's --benchmark_out (JSON); callgrind.txt is what
-bench/callgrind.sh writes. Exit code 0 whatever the figures: this reports, it
+bench/callgrind.sh writes; PCL_JSON is slant-bench-pcl --json (skipped when absent).
+Exit code 0 whatever the figures: this reports, it
 does not gate.
 """
 import json
@@ -25,7 +26,7 @@ def cpu_model():
 
 
 def main(argv):
-    if len(argv) != 3:
+    if len(argv) not in (3, 4):
         print(__doc__, file=sys.stderr)
         return 2
     with open(argv[1]) as f:
@@ -85,6 +86,23 @@ def main(argv):
             f"{fc['first_min_boxes']:.0f} / {fc['last_min_boxes']:.0f}")
         add("  boxes: most alive at once / created / retired",
             f"{fc['max_boxes']:.0f} / {fc['boxes_created']:.0f} / {fc['boxes_retired']:.0f}")
+    pcl = None
+    if len(argv) == 4 and os.path.exists(argv[3]):
+        with open(argv[3]) as f:
+            pcl = json.load(f)
+    if pcl:
+        ours, base = pcl["methods"]["ours"], pcl["methods"]["pcl_window"]
+        add("PCL baseline (RANSAC plane + Euclidean clusters, same points), per scan, median",
+            f"{base['median_us']:,.0f} us vs ours {ours['median_us']:.1f} us: "
+            f"{pcl['ratio_median']:.0f}x (means {pcl['ratio_mean']:.0f}x)", ">= 10x",
+            pcl["ratio_median"] >= 10)
+        same_or_better = (ours["ground_as_obstacle_rate"] <= base["ground_as_obstacle_rate"] and
+                          ours["objects_found"] >= base["objects_found"])
+        add("  classification: ground as obstacle / obstacle as ground, ours vs PCL",
+            f"{100 * ours['ground_as_obstacle_rate']:.1f} % / {100 * ours['obstacle_as_ground_rate']:.2f} % "
+            f"vs {100 * base['ground_as_obstacle_rate']:.1f} % / {100 * base['obstacle_as_ground_rate']:.2f} %; "
+            f"objects found {ours['objects_found']} vs {base['objects_found']} of "
+            f"{pcl['seen_obstacle_objects']}", "equal or better", same_or_better)
     s = runs.get("BM_ScipDecode")
     if s:
         add("SCIP decode per MD scan (3.4 kB), median", f"{s['median_us']:.2f} us "

@@ -98,11 +98,17 @@ REALTIME = "[realtime]\nfifo_priority = 20\n"
 MAX_MISSED_FRACTION = 0.10
 MAX_CYCLE_CPU_MEAN_MS = 2.0   # 8 % of the period; about 0.1-0.3 ms measured
 MAX_CYCLE_CPU_P99_MS = 12.5   # half the period
-if os.environ.get("SLANTD_EMULATED") or os.environ.get("SLANT_SANITIZED"):
-    # A cross build's binaries under qemu-user, and a ThreadSanitizer build, run five to
-    # ten times slower: the cycle must still fit within its period.
+if os.environ.get("SLANTD_EMULATED"):
+    # A cross build's binaries under qemu-user run about ten times slower: the cycle must
+    # still fit within its period.
     MAX_CYCLE_CPU_MEAN_MS = 10.0
     MAX_CYCLE_CPU_P99_MS = 20.0
+if os.environ.get("SLANT_SANITIZED"):
+    # A sanitizer build is for finding races and memory errors, not for timing: its cycles
+    # cost 5-20 times more and vary with every lock TSan takes (p99 up to ~50 ms seen).
+    # Only the mean must still fit well within the period.
+    MAX_CYCLE_CPU_MEAN_MS = 10.0
+    MAX_CYCLE_CPU_P99_MS = float("inf")
 
 
 class Dialect:
