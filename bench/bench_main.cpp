@@ -6,6 +6,7 @@
 // bench/report.py prints the table against the targets of issue 6.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <cstdio>
@@ -137,6 +138,40 @@ class CountingListener : public slant::hokuyo::ScipListener {
   std::int64_t scans = 0, replies = 0, errors = 0;
   int last_count = 0;
 };
+
+// The costliest scan of the flight, without the machine's noise: the flight
+// is processed by fresh pipelines `passes` times (the same work each time:
+// deterministic), each scan keeps its fastest pass, and the slowest scan of
+// those is the figure -- what one scan can cost at worst, preemptions left out.
+void BM_PipelineWorstScan(benchmark::State& state) {
+  const DecodedFlight& f = decoded();
+  const slant::Config config = slant::bench::config_for(scenario());
+  constexpr int kPasses = 7;
+  std::vector<double> best(f.scans.size(), 1e18);
+  for (auto _ : state) {
+    for (int pass = 0; pass < kPasses; ++pass) {
+      auto pipeline = std::make_unique<slant::Pipeline>(config.pipeline);
+      auto nav = std::make_unique<slant::NavBuffer>();
+      for (const DecodedFlight::Item& item : f.order) {
+        if (item.kind == FlightEvent::Kind::kNav) {
+          nav->add(f.navs[item.index].attitude);
+          nav->add(f.navs[item.index].position);
+          continue;
+        }
+        const double t0 = thread_cpu_us();
+        const slant::ScanResult& r = pipeline->process(f.scans[item.index], *nav);
+        const double t1 = thread_cpu_us();
+        benchmark::DoNotOptimize(&r);
+        best[item.index] = std::min(best[item.index], t1 - t0);
+      }
+    }
+  }
+  const auto worst = std::max_element(best.begin(), best.end());
+  state.counters["worst_scan_us"] = *worst;
+  state.counters["worst_scan_index"] = static_cast<double>(worst - best.begin());
+  state.counters["median_scan_us"] = slant::bench::time_stats(best).median_us;
+}
+BENCHMARK(BM_PipelineWorstScan)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 // One MD reply (1081 steps, 3-char encoding, 3.4 kB) fed to the parser per
 // iteration, as the recording's chunks are.

@@ -59,6 +59,11 @@ def main(argv):
             f"{p['real_time']:.1f} / {p['p99_us']:.1f} / {p['max_us']:.0f} us")
         add("  work per scan (points, height valid, gate found)",
             f"{p['points_per_scan']:.0f}, {100 * p['height_valid']:.0f} %, {100 * p['gate_found']:.0f} %")
+    w = runs.get("BM_PipelineWorstScan")
+    if w:
+        add("  costliest scan of the flight (CPU, fastest of 7 passes each)",
+            f"{w['worst_scan_us']:.1f} us (scan {w['worst_scan_index']:.0f}; median "
+            f"{w['median_scan_us']:.1f} us)")
     if "pipeline" in instr:
         add("pipeline instructions per scan (callgrind)", f"{instr['pipeline']:,}", "<= 250,000",
             instr["pipeline"] <= 250_000)
