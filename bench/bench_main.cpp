@@ -152,18 +152,13 @@ void BM_PipelineWorstScan(benchmark::State& state) {
     for (int pass = 0; pass < kPasses; ++pass) {
       auto pipeline = std::make_unique<slant::Pipeline>(config.pipeline);
       auto nav = std::make_unique<slant::NavBuffer>();
-      for (const DecodedFlight::Item& item : f.order) {
-        if (item.kind == FlightEvent::Kind::kNav) {
-          nav->add(f.navs[item.index].attitude);
-          nav->add(f.navs[item.index].position);
-          continue;
-        }
+      slant::bench::play(f, *nav, [&](std::size_t index, const slant::Scan& scan) {
         const double t0 = thread_cpu_us();
-        const slant::ScanResult& r = pipeline->process(f.scans[item.index], *nav);
+        const slant::ScanResult& r = pipeline->process(scan, *nav);
         const double t1 = thread_cpu_us();
         benchmark::DoNotOptimize(&r);
-        best[item.index] = std::min(best[item.index], t1 - t0);
-      }
+        best[index] = std::min(best[index], t1 - t0);
+      });
     }
   }
   const auto worst = std::max_element(best.begin(), best.end());
@@ -293,34 +288,27 @@ void BM_FlatCost(benchmark::State& state) {
     std::vector<double> first, last;
     first.reserve(static_cast<std::size_t>(minute));
     last.reserve(static_cast<std::size_t>(minute));
-    std::int64_t index = 0;
     int max_boxes = 0;
     double first_boxes = 0, last_boxes = 0;  // boxes alive, summed over each minute
-    FlightEvent e;
-    while (stream.next(e)) {
-      if (e.kind == FlightEvent::Kind::kNav) {
-        nav->add(stream.attitude());
-        nav->add(stream.position());
-        continue;
-      }
-      const double t0 = thread_cpu_us();
-      const slant::ScanResult& r = pipeline->process(stream.scan(), *nav);
-      const double t1 = thread_cpu_us();
-      benchmark::DoNotOptimize(&r);
-      if (index < minute) {
-        first.push_back(t1 - t0);
-        first_boxes += pipeline->boxes().size();
-      }
-      if (index >= total - minute) {
-        last.push_back(t1 - t0);
-        last_boxes += pipeline->boxes().size();
-      }
-      max_boxes = std::max(max_boxes, pipeline->boxes().size());
-      ++index;
-    }
+    const std::int64_t scans = slant::bench::play(
+        stream, *nav, [&](std::int64_t index, const slant::Scan& scan) {
+          const double t0 = thread_cpu_us();
+          const slant::ScanResult& r = pipeline->process(scan, *nav);
+          const double t1 = thread_cpu_us();
+          benchmark::DoNotOptimize(&r);
+          if (index < minute) {
+            first.push_back(t1 - t0);
+            first_boxes += pipeline->boxes().size();
+          }
+          if (index >= total - minute) {
+            last.push_back(t1 - t0);
+            last_boxes += pipeline->boxes().size();
+          }
+          max_boxes = std::max(max_boxes, pipeline->boxes().size());
+        });
     const slant::bench::TimeStats a = slant::bench::time_stats(first);
     const slant::bench::TimeStats b = slant::bench::time_stats(last);
-    state.counters["scans"] = static_cast<double>(index);
+    state.counters["scans"] = static_cast<double>(scans);
     state.counters["first_min_mean_us"] = a.mean_us;
     state.counters["last_min_mean_us"] = b.mean_us;
     state.counters["first_min_median_us"] = a.median_us;

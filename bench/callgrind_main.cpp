@@ -48,32 +48,24 @@ int flat_cost(double minutes) {
   const auto minute = static_cast<std::int64_t>(std::llround(60.0 * s.sensor.rate_hz));
   auto pipeline = std::make_unique<slant::Pipeline>(config.pipeline);
   auto nav = std::make_unique<slant::NavBuffer>();
-  std::int64_t index = 0, first = 0, last = 0;
-  slant::bench::FlightEvent e;
   CALLGRIND_START_INSTRUMENTATION;
-  while (stream.next(e)) {
-    if (e.kind == slant::bench::FlightEvent::Kind::kNav) {
-      nav->add(stream.attitude());
-      nav->add(stream.position());
-      continue;
-    }
-    if (index == total - minute) CALLGRIND_START_INSTRUMENTATION;
-    const bool counted = index < minute || index >= total - minute;
-    if (counted) CALLGRIND_TOGGLE_COLLECT;
-    pipeline->process(stream.scan(), *nav);
-    if (counted) CALLGRIND_TOGGLE_COLLECT;
-    if (index < minute) ++first;
-    if (index >= total - minute) ++last;
-    ++index;
-    if (index == minute) {
-      CALLGRIND_DUMP_STATS_AT("first-minute");
-      CALLGRIND_STOP_INSTRUMENTATION;
-    }
-  }
+  const std::int64_t scans =
+      slant::bench::play(stream, *nav, [&](std::int64_t index, const slant::Scan& scan) {
+        if (index == total - minute) CALLGRIND_START_INSTRUMENTATION;
+        const bool counted = index < minute || index >= total - minute;
+        if (counted) CALLGRIND_TOGGLE_COLLECT;
+        pipeline->process(scan, *nav);
+        if (counted) CALLGRIND_TOGGLE_COLLECT;
+        if (index + 1 == minute) {
+          CALLGRIND_DUMP_STATS_AT("first-minute");
+          CALLGRIND_STOP_INSTRUMENTATION;
+        }
+      });
   CALLGRIND_DUMP_STATS_AT("last-minute");
+  // Both counted stretches are one minute long (the flight is at least two).
   std::printf("scans %lld\nfirst %lld\nlast %lld\nboxes_created %lld\nboxes_retired %lld\n",
-              static_cast<long long>(index), static_cast<long long>(first),
-              static_cast<long long>(last),
+              static_cast<long long>(scans), static_cast<long long>(minute),
+              static_cast<long long>(minute),
               static_cast<long long>(pipeline->boxes().boxes_created()),
               static_cast<long long>(pipeline->boxes().boxes_retired()));
   return 0;
@@ -111,15 +103,9 @@ int main(int argc, char** argv) {
     for (int k = 0; k < rounds; ++k) {
       auto pipeline = std::make_unique<slant::Pipeline>(config.pipeline);
       auto nav = std::make_unique<slant::NavBuffer>();
-      for (const auto& item : f.order) {
-        if (item.kind == slant::bench::FlightEvent::Kind::kNav) {
-          nav->add(f.navs[item.index].attitude);
-          nav->add(f.navs[item.index].position);
-        } else if (pipeline->process(f.scans[item.index], *nav).pose_status ==
-                   slant::PoseStatus::kOk) {
-          ++scans;
-        }
-      }
+      slant::bench::play(f, *nav, [&](std::size_t, const slant::Scan& scan) {
+        if (pipeline->process(scan, *nav).pose_status == slant::PoseStatus::kOk) ++scans;
+      });
     }
   } else if (std::strcmp(argv[1], "scip") == 0) {
     const slant::bench::WireFlight w = slant::bench::wire_flight(s);

@@ -99,7 +99,7 @@ bool FlightStream::next(FlightEvent& event) {
   return true;
 }
 
-DecodedFlight decode_flight(const sim::Scenario& s) {
+DecodedFlight decode_flight(const sim::Scenario& s, bool with_hit_truth) {
   DecodedFlight f;
   FlightStream stream(s);
   f.scans.reserve(static_cast<std::size_t>(stream.simulator().scan_count()));
@@ -109,6 +109,7 @@ DecodedFlight decode_flight(const sim::Scenario& s) {
     if (e.kind == FlightEvent::Kind::kScan) {
       f.order.push_back({e.kind, f.scans.size()});
       f.scans.push_back(stream.scan());
+      if (with_hit_truth) f.hits.push_back(stream.sim_scan().hit);
     } else {
       f.order.push_back({e.kind, f.navs.size()});
       f.navs.push_back({stream.attitude(), stream.position()});

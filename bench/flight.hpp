@@ -4,6 +4,7 @@
 // navigation samples (what the driver and the MAVLink decoder hand the
 // pipeline) or as the bytes the links carry (SCIP replies, MAVLink datagrams,
 // a .slog recording). Everything here is set-up work, outside the timings.
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -58,6 +59,23 @@ class FlightStream {
   int count_ = 0;
 };
 
+// Plays a streamed flight to its end: each navigation sample into `nav`, each
+// scan to on_scan(scan index, scan); returns the number of scans.
+template <typename OnScan>
+std::int64_t play(FlightStream& stream, NavBuffer& nav, OnScan&& on_scan) {
+  std::int64_t index = 0;
+  FlightEvent e;
+  while (stream.next(e)) {
+    if (e.kind == FlightEvent::Kind::kNav) {
+      nav.add(stream.attitude());
+      nav.add(stream.position());
+    } else {
+      on_scan(index++, stream.scan());
+    }
+  }
+  return index;
+}
+
 // A whole flight in memory, decoded: scans and navigation in arrival order.
 struct DecodedFlight {
   struct Item {
@@ -71,8 +89,25 @@ struct DecodedFlight {
   std::vector<Scan> scans;
   std::vector<Nav> navs;
   std::vector<Item> order;
+  // Per scan, the simulator's truth of what each step's return came from
+  // (SimScan::hit); empty unless decode_flight was asked for it.
+  std::vector<std::array<std::int32_t, kMaxSteps>> hits;
 };
-DecodedFlight decode_flight(const sim::Scenario& s);
+DecodedFlight decode_flight(const sim::Scenario& s, bool with_hit_truth = false);
+
+// Plays a decoded flight in arrival order: each navigation sample into `nav`,
+// each scan to on_scan(scan index, scan).
+template <typename OnScan>
+void play(const DecodedFlight& f, NavBuffer& nav, OnScan&& on_scan) {
+  for (const DecodedFlight::Item& item : f.order) {
+    if (item.kind == FlightEvent::Kind::kNav) {
+      nav.add(f.navs[item.index].attitude);
+      nav.add(f.navs[item.index].position);
+    } else {
+      on_scan(item.index, f.scans[item.index]);
+    }
+  }
+}
 
 // The same flight as link bytes: every scan as one SCIP MD reply (the bytes
 // the UTM-30LX sends), every navigation sample as one MAVLink 2 datagram

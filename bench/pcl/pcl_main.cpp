@@ -54,30 +54,6 @@ double micros(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::micro>(b - a).count();
 }
 
-// --- the flight, with per-step truth --------------------------------------------
-
-struct RecordedFlight {
-  slant::bench::DecodedFlight flight;
-  std::vector<std::array<std::int32_t, slant::kMaxSteps>> hits;  // per scan, SimScan::hit
-};
-
-RecordedFlight record_flight(const slant::sim::Scenario& s) {
-  RecordedFlight r;
-  slant::bench::FlightStream stream(s);
-  slant::bench::FlightEvent e;
-  while (stream.next(e)) {
-    if (e.kind == slant::bench::FlightEvent::Kind::kScan) {
-      r.flight.order.push_back({e.kind, r.flight.scans.size()});
-      r.flight.scans.push_back(stream.scan());
-      r.hits.push_back(stream.sim_scan().hit);
-    } else {
-      r.flight.order.push_back({e.kind, r.flight.navs.size()});
-      r.flight.navs.push_back({stream.attitude(), stream.position()});
-    }
-  }
-  return r;
-}
-
 // What a return truly is. A "bump" is a scenario object standing on the ground
 // no taller than the 0.1 m lift (the grass bumps): neither method is expected
 // to call it an obstacle, so it is counted apart from ground and obstacles.
@@ -389,7 +365,7 @@ int main(int argc, char** argv) {
 
   const slant::sim::Scenario scenario = slant::bench::clutter_scenario();
   const slant::Config config = slant::bench::config_for(scenario);
-  const RecordedFlight rec = record_flight(scenario);
+  const slant::bench::DecodedFlight flight = slant::bench::decode_flight(scenario, true);
   const slant::sim::World world(scenario);
   const std::vector<Truth> objects = object_truths(scenario, config.pipeline.ground.lift_m);
 
@@ -414,7 +390,7 @@ int main(int argc, char** argv) {
   methods[1].baseline = std::make_unique<PclBaseline>(window_params);
   methods[2].name = "pcl_window_0.3m";
   methods[2].baseline = std::make_unique<PclBaseline>(loose_params);
-  const std::size_t n_scans = rec.flight.scans.size();
+  const std::size_t n_scans = flight.scans.size();
   for (Method& m : methods) {
     m.times_us.reserve(n_scans);
     m.object_as_obstacle.assign(objects.size(), 0);
@@ -430,13 +406,13 @@ int main(int argc, char** argv) {
   std::int64_t points_total = 0, truth_missing = 0;
   double boxes_sum = 0;
 
-  for (const slant::bench::DecodedFlight::Item& item : rec.flight.order) {
+  for (const slant::bench::DecodedFlight::Item& item : flight.order) {
     if (item.kind == slant::bench::FlightEvent::Kind::kNav) {
-      nav->add(rec.flight.navs[item.index].attitude);
-      nav->add(rec.flight.navs[item.index].position);
+      nav->add(flight.navs[item.index].attitude);
+      nav->add(flight.navs[item.index].position);
       continue;
     }
-    const slant::Scan& scan = rec.flight.scans[item.index];
+    const slant::Scan& scan = flight.scans[item.index];
     const Clock::time_point t0 = Clock::now();
     const slant::ScanResult& r = pipeline->process(scan, *nav);
     const Clock::time_point t1 = Clock::now();
@@ -453,7 +429,7 @@ int main(int argc, char** argv) {
     }
     boxes_sum += pipeline->boxes().size();
 
-    const auto& hits = rec.hits[item.index];
+    const auto& hits = flight.hits[item.index];
     const bool slot_written =
         r.pose_status == slant::PoseStatus::kOk && r.n_points >= window_params.min_points;
     if (slot_written) {
