@@ -36,22 +36,22 @@ std::int64_t thread_page_faults() {
   return static_cast<std::int64_t>(ru.ru_minflt) + static_cast<std::int64_t>(ru.ru_majflt);
 }
 
-// A "VmRSS:"-style line of /proc/self/status [KiB]; 0 if unreadable. For the
-// summary only: not on the loop's path.
-double resident_kib(const char* field) {
+// Resident memory now and at its peak (VmRSS, VmHWM of /proc/self/status)
+// [KiB]; 0 where unreadable. For the summary only: not on the loop's path.
+struct ResidentMemory {
+  double now_kib = 0.0, peak_kib = 0.0;
+};
+ResidentMemory resident_memory() {
+  ResidentMemory m;
   std::FILE* f = std::fopen("/proc/self/status", "r");
-  if (!f) return 0.0;
+  if (!f) return m;
   char line[256];
-  double kib = 0.0;
-  const std::size_t n = std::strlen(field);
   while (std::fgets(line, sizeof line, f)) {
-    if (std::strncmp(line, field, n) == 0) {
-      kib = std::atof(line + n);
-      break;
-    }
+    if (std::strncmp(line, "VmRSS:", 6) == 0) m.now_kib = std::atof(line + 6);
+    if (std::strncmp(line, "VmHWM:", 6) == 0) m.peak_kib = std::atof(line + 6);
   }
   std::fclose(f);
-  return kib;
+  return m;
 }
 
 std::int64_t to_ns(double s) { return static_cast<std::int64_t>(std::llround(s * 1e9)); }
@@ -678,11 +678,12 @@ std::string Daemon::summary() const {
     << " ms, worst " << ms(s.cycle_cpu_worst_ns) << " ms); wake-up latency median "
     << ms(s.wake_p50_ns) << " ms, p99 " << ms(s.wake_p99_ns)
     << " ms, max " << ms(s.wake_max_ns) << " ms\n";
+  const ResidentMemory memory = resident_memory();
   o << "slantd: memory: loop page faults after the first second "
     << (s.loop_page_faults < 0 ? std::string("(not measured: ran < 1 s)")
                                : std::to_string(s.loop_page_faults))
-    << "; resident " << std::setprecision(1) << resident_kib("VmRSS:") / 1024.0 << " MiB, peak "
-    << resident_kib("VmHWM:") / 1024.0 << " MiB\n" << std::setprecision(3);
+    << "; resident " << std::setprecision(1) << memory.now_kib / 1024.0 << " MiB, peak "
+    << memory.peak_kib / 1024.0 << " MiB\n" << std::setprecision(3);
   o << "slantd: scans: " << s.scans_processed << " processed, " << s.drops.total()
     << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "
     << s.drops.no_navigation << " without navigation); scanner restarts " << s.scanner_restarts
