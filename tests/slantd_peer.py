@@ -407,6 +407,14 @@ def start_relay_setup(args, dialect, faults=None, duration=None, links="", realt
     return emu, slantd, relay, out
 
 
+def stop_relay_setup(emu, slantd, relay, out, sig=signal.SIGTERM):
+    """Stops what start_relay_setup started; returns slantd's exit code."""
+    rc = slantd.stop(sig)
+    emu.stop()
+    out.close()
+    relay.close()
+    return rc
+
 def start_sim(args, dialect, extra, duration, config_text=REALTIME):
     bin_dir, work = args["bin"], args["work"]
     scenario = write(os.path.join(work, "level.toml"), SCENARIO_LEVEL)
@@ -425,10 +433,7 @@ def mode_height_gate(args, dialect):
     emu, slantd, relay, out = start_relay_setup(args, dialect)
     t_start = time.monotonic()
     time.sleep(13.0)  # the flight passes the gate 8 s after it starts
-    rc = slantd.stop()
-    emu.stop()
-    out.close()
-    relay.close()
+    rc = stop_relay_setup(emu, slantd, relay, out)
     check(rc == 0, f"slantd stopped by SIGTERM exits 0 (got {rc})")
     text = slantd.text()
     check("summary:" in text, "slantd printed its summary on SIGTERM")
@@ -503,10 +508,7 @@ def mode_nav_loss(args, dialect):
     t_resume = time.monotonic()
     relay.enabled = True
     time.sleep(3.0)
-    rc = slantd.stop(signal.SIGINT)
-    emu.stop()
-    out.close()
-    relay.close()
+    rc = stop_relay_setup(emu, slantd, relay, out, signal.SIGINT)
     check(rc == 0, f"slantd stopped by SIGINT exits 0 (got {rc})")
     check("summary:" in slantd.text(), "slantd printed its summary on SIGINT")
 
@@ -757,10 +759,7 @@ def mode_links(args, dialect):
     loop_cpus = cpus_allowed(slantd.p.pid, slantd.p.pid)
     scanner_cpus = cpus_allowed(slantd.p.pid, scanner_tid) if scanner_tid else None
     time.sleep(6.0)
-    rc = slantd.stop()
-    emu.stop()
-    out.close()
-    relay.close()
+    rc = stop_relay_setup(emu, slantd, relay, out)
     text = slantd.text()
     check(rc == 0, f"slantd exits 0 on SIGTERM (got {rc})")
     check(loop_cpus == str(cpu) and scanner_cpus == str(cpu),
@@ -781,10 +780,7 @@ def mode_links(args, dialect):
     emu, slantd, relay, out = start_relay_setup(args, dialect, links="mavlink1 = true\n")
     t_start = time.monotonic()
     time.sleep(7.0)
-    rc = slantd.stop()
-    emu.stop()
-    out.close()
-    relay.close()
+    rc = stop_relay_setup(emu, slantd, relay, out)
     check(rc == 0, f"slantd (mavlink1) exits 0 on SIGTERM (got {rc})")
     check(len(out.of("DISTANCE_SENSOR", t_start + 4.0)) >= 60, "mavlink1: DISTANCE_SENSOR flowing")
     magic = {k: sorted(v) for k, v in out.magic.items()}
