@@ -36,13 +36,40 @@ struct Scene {
   }
 };
 
-void gate_pillars(BoxMerger& m, double aircraft_n, std::int64_t) {
+// How high the scan line stands on something at north 0, seen from
+// aircraft_n: it meets the ground 14.1 m ahead and climbs at tan(12 deg) as
+// the aircraft comes closer; false while it has not reached north 0.
+bool scan_line_height(double aircraft_n, double& height) {
   const double ahead = 0.0 - aircraft_n;
-  if (ahead < 14.1) {
-    const double h = 0.15 + (14.1 - ahead) * 0.2126;  // scan line climbs at tan(12 deg)
+  if (ahead >= 14.1) return false;
+  height = 0.15 + (14.1 - ahead) * 0.2126;
+  return true;
+}
+
+void gate_pillars(BoxMerger& m, double aircraft_n, std::int64_t) {
+  double h = 0.0;
+  if (scan_line_height(aircraft_n, h)) {
     hit_pillar(m, 0.0, -3.0, h);
     hit_pillar(m, 0.0, 3.0, h);
   }
+}
+
+// Flies 120 scans north from n = -16 over a scene whose hits at north 0 are
+// added by hits(boxes, scan line height, aircraft north); returns how many
+// scans reported a gate.
+template <typename Hits>
+int scans_with_gate(Hits hits) {
+  Scene s;
+  int reported = 0;
+  for (int k = 0; k < 120; ++k) {
+    const double n = -16.0 + 0.125 * k;
+    const TrackedGate& g = s.step(n, [&hits](BoxMerger& m, double aircraft_n, std::int64_t) {
+      double h = 0.0;
+      if (scan_line_height(aircraft_n, h)) hits(m, h, aircraft_n);
+    });
+    if (g.reported()) ++reported;
+  }
+  return reported;
 }
 }  // namespace
 
@@ -79,44 +106,27 @@ TEST_CASE("a gate of two pillars is tentative, then confirmed, then passed") {
 }
 
 TEST_CASE("decoys do not make a gate: 5 m pair, pair off the path, flags in the air, low bumps") {
-  Scene s;
-  int reported = 0;
-  for (int k = 0; k < 120; ++k) {
-    const double n = -16.0 + 0.125 * k;
-    const TrackedGate& g = s.step(n, [](BoxMerger& m, double aircraft_n, std::int64_t) {
-      const double ahead = 0.0 - aircraft_n;
-      if (ahead >= 14.1) return;
-      const double h = 0.15 + (14.1 - ahead) * 0.2126;
-      hit_pillar(m, 0.0, -2.5, h);  // 5 m apart: wrong spacing
-      hit_pillar(m, 0.0, 2.5, h);
-      hit_pillar(m, 0.0, 9.0, h);   // 6 m apart but 12 m to the side of the path
-      hit_pillar(m, 0.0, 15.0, h);
-      // A flag pair 6 m apart hanging 1.5 m above the ground.
-      m.add_point(Eigen::Vector3d(0.0, -9.0, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
-      m.add_point(Eigen::Vector3d(0.0, -3.0 - 0.5, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
-      // Ground bumps 6 m apart: they stop growing at 0.12 m.
-      m.add_point(Eigen::Vector3d(0.0, -6.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
-      m.add_point(Eigen::Vector3d(0.0, 0.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
-    });
-    if (g.reported()) ++reported;
-  }
+  const int reported = scans_with_gate([](BoxMerger& m, double h, double aircraft_n) {
+    const double ahead = 0.0 - aircraft_n;
+    hit_pillar(m, 0.0, -2.5, h);  // 5 m apart: wrong spacing
+    hit_pillar(m, 0.0, 2.5, h);
+    hit_pillar(m, 0.0, 9.0, h);   // 6 m apart but 12 m to the side of the path
+    hit_pillar(m, 0.0, 15.0, h);
+    // A flag pair 6 m apart hanging 1.5 m above the ground.
+    m.add_point(Eigen::Vector3d(0.0, -9.0, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
+    m.add_point(Eigen::Vector3d(0.0, -3.0 - 0.5, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
+    // Ground bumps 6 m apart: they stop growing at 0.12 m.
+    m.add_point(Eigen::Vector3d(0.0, -6.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
+    m.add_point(Eigen::Vector3d(0.0, 0.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
+  });
   CHECK(reported == 0);
 }
 
 TEST_CASE("a pillar line that does not face the approach is not a gate") {
-  Scene s;
-  int reported = 0;
-  for (int k = 0; k < 120; ++k) {
-    const double n = -16.0 + 0.125 * k;
-    const TrackedGate& g = s.step(n, [](BoxMerger& m, double aircraft_n, std::int64_t) {
-      const double ahead = 0.0 - aircraft_n;
-      if (ahead >= 14.1) return;
-      const double h = 0.15 + (14.1 - ahead) * 0.2126;
-      hit_pillar(m, 0.0, 0.5, h);  // two pillars one behind the other along the path
-      hit_pillar(m, 6.0, 0.5, h);
-    });
-    if (g.reported()) ++reported;
-  }
+  const int reported = scans_with_gate([](BoxMerger& m, double h, double) {
+    hit_pillar(m, 0.0, 0.5, h);  // two pillars one behind the other along the path
+    hit_pillar(m, 6.0, 0.5, h);
+  });
   CHECK(reported == 0);
 }
 
