@@ -34,6 +34,14 @@ class Context:
     elapsed_s: float
     repo: Path
 
+    def scored_runs(self):
+        """(scenario, mode, RunScore) of every run that was scored, scenario by scenario."""
+        for n in self.scenarios:
+            for m in self.modes:
+                s = self.scores.get((n, m))
+                if s:
+                    yield n, m, s
+
 
 def fmt(x, digits=2, unit="") -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
@@ -313,21 +321,17 @@ def markdown(ctx, rows) -> str:
           "its height above the ground at the pillar; pieces = boxes within 1 m (a pillar split in several). "
           "The paper's simulated pillar: centroid (0.02, −3, −2.4), box 0.07 × 0.5 × 3.6 m, bottom 0.15 m.", ""]
     body = []
-    for n, sc in ctx.scenarios.items():
-        for m in ctx.modes:
-            s = ctx.scores.get((n, m))
-            if not s:
+    for n, m, s in ctx.scored_runs():
+        for pillar, match in s.pillars:
+            truth = (f"({pillar['centre_ne'][0]:.2f}, {pillar['centre_ne'][1]:.2f}, "
+                     f"{-(pillar['ground_m'] + pillar['base_m'] + pillar['size'][2] / 2):.2f})")
+            if match is None:
+                body.append([n, m, pillar["name"], truth, "no box", "", "", "", "", ""])
                 continue
-            for pillar, match in s.pillars:
-                truth = (f"({pillar['centre_ne'][0]:.2f}, {pillar['centre_ne'][1]:.2f}, "
-                         f"{-(pillar['ground_m'] + pillar['base_m'] + pillar['size'][2] / 2):.2f})")
-                if match is None:
-                    body.append([n, m, pillar["name"], truth, "no box", "", "", "", "", ""])
-                    continue
-                c, sz = match["centroid"], match["size"]
-                body.append([n, m, pillar["name"], truth, f"({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f})",
-                             fmt(match["horizontal_error_m"], 3), f"{sz[0]:.2f} × {sz[1]:.2f} × {sz[2]:.2f}",
-                             fmt(match["bottom_above_ground_m"], 2), match["hits"], match["pieces"]])
+            c, sz = match["centroid"], match["size"]
+            body.append([n, m, pillar["name"], truth, f"({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f})",
+                         fmt(match["horizontal_error_m"], 3), f"{sz[0]:.2f} × {sz[1]:.2f} × {sz[2]:.2f}",
+                         fmt(match["bottom_above_ground_m"], 2), match["hits"], match["pieces"]])
     L += _table(["scenario", "mode", "pillar", "truth centre (n, e, d)", "box centroid (n, e, d)",
                  "horizontal error [m]", "box size [m]", "bottom above ground [m]", "hits", "pieces"], body)
 
@@ -338,23 +342,21 @@ def markdown(ctx, rows) -> str:
           "all and before the aircraft passes the gate; distinct gates reported over the flight; the gate at "
           "the end (`--final`; a tracker reports none once the gate is passed).", ""]
     body = []
-    for n, sc in ctx.scenarios.items():
-        for m in ctx.modes:
-            s = ctx.scores.get((n, m))
-            if not s or not s.gate:
-                continue
-            d, c = s.gate.detection, s.gate.candidates
-            g = s.final_gate
-            final = (f"({g['center'][0]:.2f}, {g['center'][1]:.2f}) w {g['width_m']:.2f} m, {g['hits']} hits"
-                     if g else "none")
-            conf = s.gate.confirmed
-            conf_text = ("—" if conf is None or not s.gate.reported_by_tracker
-                         else f"{conf.distance_m:.1f} m" if conf.found else "never")
-            body.append([n, m, "tracker" if s.gate.reported_by_tracker else "scorer",
-                         f"{d.t_s:.2f} s" if d.found else "never", fmt(d.distance_m, 1), conf_text,
-                         fmt(s.gate.pillar_error_m, 3),
-                         c.wrong_scans, c.wrong_scans_before_passing, c.distinct_chosen,
-                         c.wrong_chosen_before_right, c.peak_per_scan, final])
+    for n, m, s in ctx.scored_runs():
+        if not s.gate:
+            continue
+        d, c = s.gate.detection, s.gate.candidates
+        g = s.final_gate
+        final = (f"({g['center'][0]:.2f}, {g['center'][1]:.2f}) w {g['width_m']:.2f} m, {g['hits']} hits"
+                 if g else "none")
+        conf = s.gate.confirmed
+        conf_text = ("—" if conf is None or not s.gate.reported_by_tracker
+                     else f"{conf.distance_m:.1f} m" if conf.found else "never")
+        body.append([n, m, "tracker" if s.gate.reported_by_tracker else "scorer",
+                     f"{d.t_s:.2f} s" if d.found else "never", fmt(d.distance_m, 1), conf_text,
+                     fmt(s.gate.pillar_error_m, 3),
+                     c.wrong_scans, c.wrong_scans_before_passing, c.distinct_chosen,
+                     c.wrong_chosen_before_right, c.peak_per_scan, final])
     L += _table(["scenario", "mode", "gate from", "first right gate", "distance ahead [m]",
                  "right and tracker confirmed, ahead", "pillar error of the last right gate [m]",
                  "wrong-gate scans",
