@@ -215,6 +215,10 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
       s.fail(*t->get("method"), "method", "must be \"paper\" or \"terrain\"");
     }
     s.number("scan_sigma_m", p.scan_height_sigma_m, 0.001, 10.0);
+    s.number("slope_prior_deg", p.slope_prior_deg, 0.0, 45.0);
+    s.number("unseen_ground_sigma_m", p.unseen_ground_sigma_m, 0.0, 10.0);
+    s.number("level_run_min_m", p.level_run_min_m, 0.1, 100.0);
+    s.number("attitude_bias_sigma_deg", p.attitude_bias_sigma_deg, 0.0, 10.0);
     s.number("filter_terrain_sigma", p.height_filter.terrain_sigma, 0.0, 100.0);
     s.number("filter_velocity_sigma_mps", p.height_filter.velocity_sigma_mps, 0.0, 100.0);
     s.number("filter_gate_sigmas", p.height_filter.gate_sigmas, 0.5, 100.0);
@@ -376,6 +380,10 @@ std::string to_toml(const Config& c) {
     << "max_gap_s = " << p.height.max_gap_s << "\n"
     << "method = " << str(to_string(p.height_method)) << "\n"
     << "scan_sigma_m = " << p.scan_height_sigma_m << "\n"
+    << "slope_prior_deg = " << p.slope_prior_deg << "\n"
+    << "unseen_ground_sigma_m = " << p.unseen_ground_sigma_m << "\n"
+    << "level_run_min_m = " << p.level_run_min_m << "\n"
+    << "attitude_bias_sigma_deg = " << p.attitude_bias_sigma_deg << "\n"
     << "filter_terrain_sigma = " << p.height_filter.terrain_sigma << "\n"
     << "filter_velocity_sigma_mps = " << p.height_filter.velocity_sigma_mps << "\n"
     << "filter_gate_sigmas = " << p.height_filter.gate_sigmas << "\n"

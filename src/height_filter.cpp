@@ -5,12 +5,33 @@
 
 namespace slant {
 
+void NoiseEstimate::add(double ground_d_m) {
+  double& slot = ring_[head_];
+  if (filled_ == kLag) {
+    const double limit = 4.0 * std::sqrt(2.0 * var_);
+    const double d = std::clamp(ground_d_m - slot, -limit, limit);
+    samples_ = std::min(samples_ + 1, memory_);
+    const double w = 1.0 / std::min(samples_ + 1, memory_);  // the prior counts as one sample
+    var_ += w * (0.5 * d * d - var_);
+  }
+  slot = ground_d_m;
+  head_ = (head_ + 1) % kLag;
+  filled_ = std::min(filled_ + 1, kLag);
+}
+
 const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps, double ground_rate_ned_mps,
-                                           bool has_measurement, double z_m, double sigma_m) {
+                                           bool has_measurement, double z_m, double sigma_m,
+                                           double common_sigma_m) {
   out_.glitch = false;
   out_.reset = false;
   const double gap_s = static_cast<double>(t_ns - last_measurement_ns_) * 1e-9;
   if (started_ && gap_s > config_.max_gap_s) started_ = false;
+  double disagreement = 0.0;  // of a gated-out measurement: the estimate is in doubt by half of it
+  const auto finish = [&] {
+    out_.height_m = h_;
+    out_.sigma_m = std::sqrt(p_ + common_ * common_ + 0.25 * disagreement * disagreement);
+    out_.valid = out_.sigma_m <= config_.max_sigma_m;
+  };
   if (!started_) {
     if (!has_measurement) {
       out_.valid = false;
@@ -18,10 +39,12 @@ const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps,
     }
     h_ = z_m;
     p_ = sigma_m * sigma_m;
+    common_ = common_sigma_m;
     t_ns_ = last_measurement_ns_ = t_ns;
     started_ = true;
     glitches_ = 0;
-    out_ = FilteredHeight{std::sqrt(p_) <= config_.max_sigma_m, h_, std::sqrt(p_), false, true};
+    out_.reset = true;
+    finish();
     return out_;
   }
   // Predict: h = ground_d - body_d, so dh/dt = ground rate - vz.
@@ -33,27 +56,29 @@ const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps,
   if (has_measurement) {
     const double r = sigma_m * sigma_m;
     const double innovation = z_m - h_;
-    const double s = p_ + r;
+    const double common_diff = common_ - common_sigma_m;  // the common parts cancel where they agree
+    const double s = p_ + r + common_diff * common_diff;
     const double gate = std::max(config_.gate_min_m, config_.gate_sigmas * std::sqrt(s));
     if (std::abs(innovation) > gate) {
       out_.glitch = true;
+      disagreement = innovation;
       if (++glitches_ >= config_.glitch_reset_count) {  // the ground really moved: follow it
         h_ = z_m;
         p_ = r;
+        common_ = common_sigma_m;
         glitches_ = 0;
         out_.reset = true;
       }
     } else {
-      const double k = p_ / s;
+      const double k = p_ / (p_ + r);
       h_ += k * innovation;
       p_ *= (1.0 - k);
+      common_ = (1.0 - k) * common_ + k * common_sigma_m;
       glitches_ = 0;
     }
     last_measurement_ns_ = t_ns;
   }
-  out_.valid = std::sqrt(p_) <= config_.max_sigma_m;
-  out_.height_m = h_;
-  out_.sigma_m = std::sqrt(p_);
+  finish();
   return out_;
 }
 

@@ -74,6 +74,7 @@ Pipeline::Pipeline(const PipelineConfig& config)
       height_(config.height),
       terrain_(config.terrain),
       height_filter_(config.height_filter),
+      scan_noise_(config.scan_height_sigma_m),
       ground_(config.ground),
       boxes_(config.boxes),
       gate_(config.gate),
@@ -170,6 +171,7 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
     }
   }
   boxes_.end_scan(r.pose.p_ned);
+  if (r.plane.valid) add_level_runs(r);
 
   Eigen::Vector2d approach = r.pose.v_ned.head<2>();
   if (approach.norm() < 0.5) {  // hovering: the nose shows the way
@@ -179,6 +181,33 @@ const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
   r.tracked = tracker_.update(boxes_, r.plane, r.pose.p_ned, approach, r.scan_index, r.t_ns);
   finish_height(r, too_steep ? HeightStatus::kTooSteep : HeightStatus::kValid);
   return r;
+}
+
+// Obstacle returns in level runs along the scan line, as long as a platform's
+// top and longer than any post: ground for the height below, not for the split.
+void Pipeline::add_level_runs(ScanResult& r) {
+  constexpr double kLevelStep_m = 0.05;  // height change between neighbouring returns of a level run
+  int begin = 0;
+  while (begin < r.n_points) {
+    if (r.points[static_cast<std::size_t>(begin)].cls != PointClass::kObstacle) {
+      ++begin;
+      continue;
+    }
+    int end = begin + 1;
+    while (end < r.n_points) {
+      const ClassifiedPoint& a = r.points[static_cast<std::size_t>(end - 1)];
+      const ClassifiedPoint& b = r.points[static_cast<std::size_t>(end)];
+      if (b.cls != PointClass::kObstacle || std::abs(b.p_ned.z() - a.p_ned.z()) > kLevelStep_m ||
+          (b.p_ned - a.p_ned).head<2>().norm() > 0.5)
+        break;
+      ++end;
+    }
+    const Eigen::Vector2d span = (r.points[static_cast<std::size_t>(end - 1)].p_ned -
+                                  r.points[static_cast<std::size_t>(begin)].p_ned).head<2>();
+    if (span.norm() >= config_.level_run_min_m)
+      for (int i = begin; i < end; i += 2) terrain_.add_ground_point(r.points[static_cast<std::size_t>(i)].p_ned, r.scan_index);
+    begin = end;
+  }
 }
 
 void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
@@ -194,10 +223,13 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     r.height = e;
     return;
   }
-  // The ground below, from the model; else this scan's median.
+  // The ground this scan saw (its down coordinate): the stream the white
+  // error of a per-scan median is learnt from.
+  if (paper.valid()) scan_noise_.add(paper.scan_median_m + r.pose.p_ned.z());
+  // The ground below, from the model; else this scan's median, carried to below.
   const TerrainQuery below = terrain_.ground_below(r.pose.p_ned.x(), r.pose.p_ned.y());
   bool has = false;
-  double z = 0.0, sigma = 0.0, ground_rate = 0.0, rise_sigma = 0.0;
+  double z = 0.0, sigma = 0.0, common = 0.0, ground_rate = 0.0;
   HeightSource source = HeightSource::kPredicted;
   if (below.ok) {
     has = true;
@@ -208,27 +240,42 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     const double speed = std::max(r.pose.v_ned.head<2>().norm(), 0.1);
     const double scans_per_patch = std::clamp(config_.terrain.query_radius_m / speed / 0.025, 1.0, 40.0);
     sigma = std::max(below.sigma_m, 0.01) * std::sqrt(scans_per_patch);
+    common = below.sigma_m;  // the next queries read mostly the same cells
     ground_rate = below.slope_n * r.pose.v_ned.x() + below.slope_e * r.pose.v_ned.y();
     source = HeightSource::kTerrain;
   } else if (paper.valid() && r.plane.valid) {
     // Not seen yet: this scan's median measures the ground ahead (biased over
     // a slope, as the paper says); correct it by the rise of the ground from
-    // there to below, as far as the ground seen so far tells it. The rise's
-    // uncertainty is common to the next scans too: it bounds the claimed sigma.
-    const TerrainRise rise = terrain_.rise_between(r.pose.p_ned.head<2>(), r.plane.point_ned.head<2>());
+    // there to below, as far as the ground seen so far tells it, with the
+    // slope prior where it tells little. The rise's error is common to the
+    // next scans too: the filter does not average it away.
+    const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), ahead_ne = r.plane.point_ned.head<2>();
+    const double prior = (below_ne - ahead_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
+    const TerrainRise rise = terrain_.rise_between(below_ne, ahead_ne);
+    double delta = 0.0;
+    common = prior;
+    if (rise.ok && prior > 0.0) {
+      const double w = prior * prior / (prior * prior + rise.sigma_m * rise.sigma_m);
+      delta = w * rise.delta_d;
+      common = std::sqrt(w) * rise.sigma_m;
+    } else if (rise.ok) {
+      delta = rise.delta_d;
+      common = rise.sigma_m;
+    }
+    common = std::hypot(common, config_.unseen_ground_sigma_m);
     has = true;
-    z = paper.scan_median_m + (rise.ok ? rise.delta_d : 0.0);
-    rise_sigma = rise.ok ? rise.sigma_m : 1e3;
-    sigma = std::hypot(config_.scan_height_sigma_m, rise_sigma);
+    z = paper.scan_median_m + delta;
+    sigma = std::sqrt(scan_noise_.variance());
     source = HeightSource::kScan;
   }
-  const FilteredHeight& f = height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma);
-  const double claimed = std::hypot(f.sigma_m, rise_sigma);  // the rise's error is common to the scans the filter averaged
-  if (f.valid && claimed <= config_.height_filter.max_sigma_m) {
+  const FilteredHeight& f = height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma, common);
+  if (f.valid) {
     e.status = HeightStatus::kValid;
-    e.source = source;
+    e.source = has ? source : HeightSource::kPredicted;
     e.height_m = f.height_m;
-    e.sigma_m = claimed;
+    const double bias_m = std::max(f.height_m, 0.0) / std::max(std::tan(config_.mount.kappa_rad), 0.02) *
+                          std::tan(config_.attitude_bias_sigma_deg * kDegToRad);
+    e.sigma_m = std::hypot(f.sigma_m, bias_m);
   } else {
     e.status = paper.valid() ? HeightStatus::kGroundNotSeen : paper.status;
     e.source = HeightSource::kNone;

@@ -115,6 +115,10 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   // A plane over a 20 m radius is fixed as well by every second cell each way,
   // at a quarter of the cost.
   constexpr int kRiseStride = 2;
+  // Scan lines closer than this along the way add no independent slope.
+  constexpr double kLineSpacing_m = 0.1;
+  // Below this baseline along the way the slope is not estimated (the prior holds).
+  constexpr double kMinBaseline_m = 1.0;
   TerrainRise rise;
   const double r = std::min(config_.rise_radius_m, 0.45 * config_.cell_m * config_.cells_per_side);
   const Eigen::Vector2d way = below - ahead;
@@ -155,8 +159,13 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
     var_s += w * s * s;
   });
   var_s /= wsum;
-  rise.scans = static_cast<int>(scan_hi - scan_lo + 1);
-  if (var_s <= 0.0) return rise;
+  // The scans behind the slope along the way count only as far as they lie at
+  // different places along it: a hover scans one line many times, and the
+  // spread of its cells is the cells' size, not a baseline.
+  const double extent_m = std::sqrt(12.0 * var_s);  // of a uniform spread
+  rise.scans = static_cast<int>(std::min<double>(static_cast<double>(scan_hi - scan_lo + 1),
+                                                 std::max(1.0, extent_m / kLineSpacing_m)));
+  if (var_s <= 0.0 || extent_m < kMinBaseline_m) return rise;
   // Slope along the way from N scans spread var_s: var(slope) = s^2 / (N var_s),
   // s the error of one scan: a cell mean averages the scans that crossed it.
   const double floor = dist * std::tan(config_.attitude_sigma_deg * 3.14159265358979323846 / 180.0);

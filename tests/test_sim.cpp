@@ -1,4 +1,5 @@
 // The simulator: scenario loader, ray casting, flight truth, timing, determinism.
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
@@ -921,4 +922,73 @@ TEST_CASE("scenarios/: the clutter scene's traps are seen as intended") {
   CHECK(tall_poles == 4);
   CHECK(short_poles == 2);
   CHECK(flags == 6);
+}
+
+TEST_CASE("ray: a platform and a ditch are ground, with flat surfaces and vertical sides") {
+  Scenario s;
+  slant::sim::PlatformSpec platform;
+  platform.center = {10.0, 0.0};
+  platform.size = {4.0, 6.0};
+  platform.height_m = 0.5;
+  slant::sim::PlatformSpec ditch;
+  ditch.center = {-10.0, 0.0};
+  ditch.size = {2.0, 6.0};
+  ditch.height_m = -0.6;
+  s.ground.platforms = {platform, ditch};
+  const World w(s);
+  CHECK(w.ground().height_m(10.0, 2.9) == Approx(0.5));
+  CHECK(w.ground().height_m(12.1, 0.0) == Approx(0.0));
+  CHECK(w.ground().height_m(-10.0, 0.0) == Approx(-0.6));
+  CHECK(w.height_above_ground_m({-10.5, 1.0, -3.0}) == Approx(3.6));
+  int hit = 0;
+  // Down onto the top, and against the side (8 m north of the platform's near edge at n = 8).
+  CHECK(w.cast({10.0, 0.0, -3.0}, {0, 0, 1}, 30.0, &hit) == Approx(2.5));
+  CHECK(hit == World::kHitGround);
+  CHECK(w.cast({0.0, 0.0, -0.25}, {1, 0, 0}, 30.0) == Approx(8.0));
+  // Into the ditch: the floor; a flat ray over it meets the far wall (n = -11) below the rim.
+  CHECK(w.cast({-10.0, 0.0, -3.0}, {0, 0, 1}, 30.0) == Approx(3.6));
+  const Eigen::Vector3d u = Eigen::Vector3d(-1.0, 0.0, 0.2).normalized();  // 0.2 m down per m
+  const double t = w.cast({-8.0, 0.0, -0.4}, u, 30.0, &hit);  // crosses the rim at n = -10, 1 m past the wall
+  CHECK(hit == World::kHitGround);
+  CHECK(t * u.x() == Approx(-3.0));  // the far wall
+  CHECK(-0.4 + t * u.z() == Approx(0.2));  // 0.2 m below the rim, above the floor
+  // Flat ground beyond the patches is untouched, and lowest_height_m knows the ditch.
+  CHECK(w.cast({30.0, 0.0, -3.0}, {0, 0, 1}, 30.0) == Approx(3.0));
+  CHECK(w.ground().lowest_height_m(-10.0, 0.0, 1.0) <= -0.6);
+}
+
+TEST_CASE("scenario: ground platforms are read and checked") {
+  const Scenario s = parse_scenario(
+      "[[ground.platform]]\ncenter = [1.0, 2.0]\nsize = [3.0, 4.0]\nyaw_deg = 10.0\nheight_m = -0.5\n"
+      "[[ground.platform]]\ncenter = [20.0, 0.0]\n",
+      "p.toml");
+  REQUIRE(s.ground.platforms.size() == 2);
+  CHECK(s.ground.platforms[0].size[1] == 4.0);
+  CHECK(s.ground.platforms[0].yaw_deg == 10.0);
+  CHECK(s.ground.platforms[0].height_m == -0.5);
+  CHECK(s.ground.platforms[1].height_m == 0.3);  // the default
+  CHECK_THAT(error_of("[[ground.platform]]\nheight = 1.0\n"), Contains("ground.platform[0].height"));
+  CHECK_THAT(error_of("[[ground.platform]]\nheight_m = 0.0\n"), Contains("ground.platform[0].height_m"));
+  CHECK_THAT(error_of("[[ground.platform]]\nsize = [0.0, 1.0]\n"), Contains("ground.platform[0].size"));
+}
+
+TEST_CASE("truth: a hold at the first waypoint, then the legs; the hover turns at the hover yaw rate") {
+  Scenario s = quiet_scenario();
+  s.flight.waypoints = {{0.0, 0.0, -0.25}, {0.0, 0.0, -3.0}, {5.0, 0.0, -3.0}};
+  s.flight.speed_mps = 1.0;
+  s.flight.start_hold_s = 2.0;
+  s.flight.hover_yaw_rate_dps = 10.0;
+  s.duration_s = 12.75;  // 2 s hold + 2.75 s climb + 5 s north + 3 s hover
+  std::vector<slant::sim::TruthPose> truth;
+  run(s, [&](const SimScan& scan) { truth.push_back(scan.truth); }, [](const SimNav&) {});
+  REQUIRE(truth.size() > 500);
+  CHECK(truth[40].d == Approx(-0.25));  // 1.0 s: still on the ground
+  CHECK(truth[40].hag_m == Approx(0.25));
+  CHECK(truth[40].yaw_deg == Approx(0.0).margin(1e-9));  // heading of the leg after the climb
+  CHECK(truth[120].d == Approx(-0.25 - (3.0 + 0.009375 - 2.0)));  // climbing at 1 m/s
+  CHECK(truth[280].n == Approx(7.009375 - 4.75));
+  const slant::sim::TruthPose& last = truth.back();
+  CHECK(last.n == Approx(5.0));
+  const double t_last = static_cast<double>(truth.size() - 1) * 0.025 + 0.009375;
+  CHECK(last.yaw_deg == Approx(10.0 * (std::min(t_last, 12.75) - 9.75)).margin(0.3));
 }

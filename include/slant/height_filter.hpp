@@ -16,16 +16,42 @@ struct HeightFilterConfig {
   double gate_sigmas = 4.0;         // innovation gate
   double gate_min_m = 0.25;         // never gate tighter than this
   int glitch_reset_count = 8;       // this many gated measurements in a row: reset
-  double max_gap_s = 0.5;           // no measurement for this long: start again
-  double max_sigma_m = 0.10;        // the height is given once its uncertainty is below this
+  double max_gap_s = 2.0;           // no measurement for this long: start again (until then: predicted)
+  double max_sigma_m = 2.0;         // a height less certain than this is withheld
 };
 
 struct FilteredHeight {
   bool valid = false;
   double height_m = 0.0;
-  double sigma_m = 0.0;
+  double sigma_m = 0.0;  // white and common parts together
   bool glitch = false;  // the last measurement was gated out
   bool reset = false;   // the filter (re)started on the last measurement
+};
+
+// The white error of a stream of measurements of the ground's down coordinate,
+// learnt from the stream itself: half the mean square of differences `kLag`
+// scans apart (far enough apart that the navigation's attitude errors, smoothed
+// by interpolation, no longer correlate), over about the last two seconds.
+// Robust: a difference beyond 4 sigma counts as 4 sigma, so steps and glitches
+// do not inflate it.
+class NoiseEstimate {
+ public:
+  static constexpr int kLag = 4;
+  explicit NoiseEstimate(double prior_sigma_m, int memory_scans = 80)
+      : prior_var_(prior_sigma_m * prior_sigma_m), memory_(memory_scans) { reset(); }
+  void add(double ground_d_m);
+  // Variance of one measurement; the prior until kLag + 1 measurements came in.
+  // The memory is sample-weighted at first, then exponential.
+  double variance() const { return samples_ > 0 ? var_ : prior_var_; }
+  void reset() { head_ = filled_ = samples_ = 0; var_ = prior_var_; }
+
+ private:
+  double prior_var_;
+  int memory_;
+  double ring_[kLag]{};
+  int head_ = 0, filled_ = 0;  // the ring of the last kLag measurements
+  int samples_ = 0;            // differences averaged (counts up to memory_ only)
+  double var_ = 0.0;
 };
 
 class HeightFilter {
@@ -35,16 +61,22 @@ class HeightFilter {
   // Moves the estimate to t_ns with the vertical velocity (NED, down positive)
   // and the rate at which the ground below goes down as the aircraft moves
   // over it (slope times ground speed, NED), then, if has_measurement, fuses
-  // z_m with its standard uncertainty sigma_m.
+  // z_m. Its error has a white part (sigma_m, independent from scan to scan)
+  // and a common part (common_sigma_m: shared with the measurements before
+  // and after it, e.g. the slope between the ground seen and the ground below).
+  // Averaging shrinks only the white part; the common part of the estimate
+  // follows the gains (full correlation), so it fades only as measurements
+  // without it take over. FilteredHeight::sigma_m holds both.
   const FilteredHeight& update(std::int64_t t_ns, double vz_ned_mps, double ground_rate_ned_mps,
-                               bool has_measurement, double z_m, double sigma_m);
+                               bool has_measurement, double z_m, double sigma_m, double common_sigma_m = 0.0);
   const FilteredHeight& last() const { return out_; }
   void reset() { started_ = false; out_ = {}; }
 
  private:
   HeightFilterConfig config_;
   bool started_ = false;
-  double h_ = 0.0, p_ = 0.0;
+  double h_ = 0.0, p_ = 0.0;  // estimate, variance of its white part
+  double common_ = 0.0;        // standard deviation of its common part
   std::int64_t t_ns_ = 0;
   std::int64_t last_measurement_ns_ = 0;
   int glitches_ = 0;

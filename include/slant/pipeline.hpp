@@ -48,7 +48,25 @@ struct PipelineConfig {
   HeightMethod height_method = HeightMethod::kTerrain;
   TerrainConfig terrain;
   HeightFilterConfig height_filter;
-  double scan_height_sigma_m = 0.15;  // uncertainty given to a per-scan median in the filter
+  // The white error of a per-scan median is learnt from the scans themselves
+  // (NoiseEstimate); this is what it is taken to be until then.
+  double scan_height_sigma_m = 0.15;
+  // Where the ground between the scan line and below is little known, the
+  // slope is taken as 0 +- this (the terrain the product flies over); the ground
+  // seen, as it accumulates, takes over.
+  double slope_prior_deg = 3.0;
+  // The ground below, where it was never seen, may differ from the plane of the
+  // ground around it (a ditch, a step) by about this.
+  double unseen_ground_sigma_m = 0.15;
+  // Returns above the regression plane still count as ground for the height
+  // (the top of a platform, a step up) where they form a level run at least
+  // this long along the scan line: wider than any post, pillar or bump.
+  double level_run_min_m = 3.0;
+  // A pitch bias of the navigation (or a mount error) moves every return by the
+  // same angle; seen at h / tan(kappa) ahead, it is a height error no averaging
+  // removes and, at constant height, no data reveals. Its expected size, after
+  // levelling and calibration (slant-calibrate), goes into every claimed sigma.
+  double attitude_bias_sigma_deg = 0.1;
   GateMethod gate_method = GateMethod::kTracker;
   GateTrackerConfig gate_tracker;
 };
@@ -107,10 +125,12 @@ class Pipeline {
   PipelineConfig config_;
   RayTable rays_;
   void finish_height(ScanResult& r, HeightStatus status_override);
+  void add_level_runs(ScanResult& r);
 
   HeightEstimator height_;
   TerrainGrid terrain_;
   HeightFilter height_filter_;
+  NoiseEstimate scan_noise_;
   GroundSeparator ground_;
   BoxMerger boxes_;
   GateScorer gate_;

@@ -137,7 +137,24 @@ void read_ground(Reader& r, const toml::table& t, GroundSpec& g) {
     if (k == "slope_deg") g.slope_deg = r.number(v, key);
     else if (k == "slope_dir_deg") g.slope_dir_deg = r.number(v, key);
     else if (k == "roughness_m") g.roughness_m = r.number(v, key);
-    else return false;
+    else if (k == "platform") {
+      r.remember(key, v);
+      const toml::array* a = v.as_array();
+      if (!a || !a->is_array_of_tables()) r.fail(key, "expected [[ground.platform]] tables", &v.source());
+      for (std::size_t i = 0; i < a->size(); ++i) {
+        PlatformSpec p;
+        const std::string prefix = key + "[" + std::to_string(i) + "].";
+        r.each(*(*a)[i].as_table(), prefix, [&](const std::string& pk, const toml::node& pv) {
+          if (pk == "center") p.center = r.vec<2>(pv, prefix + pk);
+          else if (pk == "size") p.size = r.vec<2>(pv, prefix + pk);
+          else if (pk == "yaw_deg") p.yaw_deg = r.number(pv, prefix + pk);
+          else if (pk == "height_m") p.height_m = r.number(pv, prefix + pk);
+          else return false;
+          return true;
+        });
+        g.platforms.push_back(p);
+      }
+    } else return false;
     return true;
   });
 }
@@ -197,6 +214,8 @@ void read_flight(Reader& r, const toml::table& t, FlightSpec& f) {
     else if (k == "roll_deg") f.roll_deg = r.number(v, key);
     else if (k == "sway_deg") f.sway_deg = r.number(v, key);
     else if (k == "sway_period_s") f.sway_period_s = r.number(v, key);
+    else if (k == "start_hold_s") f.start_hold_s = r.number(v, key);
+    else if (k == "hover_yaw_rate_dps") f.hover_yaw_rate_dps = r.number(v, key);
     else if (k == "yaw") {
       r.remember(key, v);
       if (v.is_string()) {
@@ -336,6 +355,17 @@ void check(const Scenario& s, const std::string& file,
   within(s.ground.slope_deg, -60.0, 60.0, "ground.slope_deg");
   within(s.ground.slope_dir_deg, -3600.0, 3600.0, "ground.slope_dir_deg");
   within(s.ground.roughness_m, 0.0, 1.0, "ground.roughness_m");
+  for (std::size_t i = 0; i < s.ground.platforms.size(); ++i) {
+    const PlatformSpec& p = s.ground.platforms[i];
+    const std::string key = "ground.platform[" + std::to_string(i) + "].";
+    for (double v : p.center)
+      if (!finite(v)) fail(key + "center", "not finite");
+    for (double v : p.size)
+      if (!(finite(v) && v > 0.0 && v <= 1000.0)) fail(key + "size", "each extent must be within (0, 1000] m");
+    if (!finite(p.yaw_deg)) fail(key + "yaw_deg", "not finite");
+    within(p.height_m, -10.0, 10.0, key + "height_m");
+    if (p.height_m == 0.0) fail(key + "height_m", "must not be 0 (> 0: platform, < 0: ditch)");
+  }
 
   const SensorSpec& sn = s.sensor;
   positive(sn.rate_hz, "sensor.rate_hz");
@@ -394,6 +424,8 @@ void check(const Scenario& s, const std::string& file,
   within(f.roll_deg, -80.0, 80.0, "flight.roll_deg");
   within(f.sway_deg, 0.0, 45.0, "flight.sway_deg");
   positive(f.sway_period_s, "flight.sway_period_s");
+  within(f.start_hold_s, 0.0, 3600.0, "flight.start_hold_s");
+  within(f.hover_yaw_rate_dps, -360.0, 360.0, "flight.hover_yaw_rate_dps");
 
   for (std::size_t i = 0; i < s.objects.size(); ++i) {
     const ObjectSpec& o = s.objects[i];

@@ -16,8 +16,9 @@ Trajectory::Trajectory(const FlightSpec& f, double duration_s)
       roll_trim_rad_(f.roll_deg * kDegToRad),
       pitch_trim_rad_(f.pitch_deg * kDegToRad),
       sway_rad_(f.sway_deg * kDegToRad),
-      sway_period_s_(f.sway_period_s) {
-  double t = 0.0;
+      sway_period_s_(f.sway_period_s),
+      hover_yaw_rate_rad_s_(f.hover_yaw_rate_dps * kDegToRad) {
+  double t = f.start_hold_s;
   for (std::size_t i = 1; i < f.waypoints.size(); ++i) {
     const Eigen::Vector3d a(f.waypoints[i - 1][0], f.waypoints[i - 1][1], f.waypoints[i - 1][2]);
     const Eigen::Vector3d b(f.waypoints[i][0], f.waypoints[i][1], f.waypoints[i][2]);
@@ -32,12 +33,20 @@ Trajectory::Trajectory(const FlightSpec& f, double duration_s)
     legs_.push_back(leg);
   }
   end_point_ = Eigen::Vector3d(f.waypoints.back()[0], f.waypoints.back()[1], f.waypoints.back()[2]);
+  if (f.start_hold_s > 0.0 && !legs_.empty()) {  // the hold: a leg that goes nowhere
+    Leg hold = legs_.front();
+    hold.t_begin_s = 0.0;
+    hold.duration_s = f.start_hold_s;
+    hold.dir = Eigen::Vector3d::Zero();
+    hold.yaw_rad = std::numeric_limits<double>::quiet_NaN();
+    legs_.insert(legs_.begin(), hold);
+  }
   // Yaw along the leg; a vertical leg keeps the heading of the leg before it (or after it).
   double last_yaw = f.yaw_along_path ? std::numeric_limits<double>::quiet_NaN() : f.yaw_deg * kDegToRad;
   for (Leg& leg : legs_) {
     if (!f.yaw_along_path) {
       leg.yaw_rad = last_yaw;
-    } else if (std::hypot(leg.dir.x(), leg.dir.y()) > 1e-9) {
+    } else if (std::hypot(leg.dir.x(), leg.dir.y()) > 1e-9) {  // (the hold has no direction)
       leg.yaw_rad = std::atan2(leg.dir.y(), leg.dir.x());
       last_yaw = leg.yaw_rad;
     } else {
@@ -72,10 +81,12 @@ Eigen::Vector3d Trajectory::position(double t_s) const {
   return leg.start + (t_s - leg.t_begin_s) * speed_mps_ * leg.dir;
 }
 
+double Trajectory::hover_s(double t_s) const { return std::max(0.0, std::clamp(t_s, 0.0, end_s_) - path_time_s_); }
+
 void Trajectory::attitude(double t_s, double& roll_rad, double& pitch_rad, double& yaw_rad) const {
   t_s = std::clamp(t_s, 0.0, end_s_);
   const int i = std::min(leg_at(t_s), static_cast<int>(legs_.size()) - 1);
-  yaw_rad = legs_[static_cast<std::size_t>(i)].yaw_rad;
+  yaw_rad = legs_[static_cast<std::size_t>(i)].yaw_rad + hover_yaw_rate_rad_s_ * hover_s(t_s);
   const double phase = 2.0 * kPi * t_s / sway_period_s_;
   roll_rad = roll_trim_rad_ + sway_rad_ * std::sin(phase);
   pitch_rad = pitch_trim_rad_ + sway_rad_ * std::cos(phase);
@@ -89,13 +100,17 @@ TruePose Trajectory::at(double t_s) const {
   if (i < static_cast<int>(legs_.size()))
     pose.v_ned = speed_mps_ * legs_[static_cast<std::size_t>(i)].dir;
   attitude(t, pose.roll_rad, pose.pitch_rad, pose.yaw_rad);
-  // Body rates from the Euler rates (the heading only jumps at waypoints: no yaw rate).
-  if (sway_rad_ > 0.0 && t_s >= 0.0 && t_s <= end_s_) {
+  // Body rates from the Euler rates (the heading jumps at waypoints; it turns
+  // smoothly only in the hover).
+  if (t_s >= 0.0 && t_s <= end_s_) {
     const double w = 2.0 * kPi / sway_period_s_;
     const double roll_dot = sway_rad_ * w * std::cos(w * t);
     const double pitch_dot = -sway_rad_ * w * std::sin(w * t);
+    const double yaw_dot = t > path_time_s_ ? hover_yaw_rate_rad_s_ : 0.0;
     const double c = std::cos(pose.roll_rad), s = std::sin(pose.roll_rad);
-    pose.rates_frd_rad_s = Eigen::Vector3d(roll_dot, c * pitch_dot, -s * pitch_dot);
+    const double cp = std::cos(pose.pitch_rad), sp = std::sin(pose.pitch_rad);
+    pose.rates_frd_rad_s = Eigen::Vector3d(roll_dot - sp * yaw_dot, c * pitch_dot + s * cp * yaw_dot,
+                                           -s * pitch_dot + c * cp * yaw_dot);
   }
   return pose;
 }

@@ -46,7 +46,28 @@ Ground::Ground(const GroundSpec& spec, std::uint64_t seed) {
   const double slope = std::tan(spec.slope_deg * kDegToRad);
   grad_n_ = slope * std::cos(spec.slope_dir_deg * kDegToRad);
   grad_e_ = slope * std::sin(spec.slope_dir_deg * kDegToRad);
-  if (!(spec.roughness_m > 0.0)) return;
+  if (spec.roughness_m > 0.0) make_rough_field(spec.roughness_m, seed);
+  // Patches after the field: their level is the base ground at their centre.
+  for (const PlatformSpec& ps : spec.platforms) {
+    Patch p;
+    p.center_n = ps.center[0];
+    p.center_e = ps.center[1];
+    p.cos_yaw = std::cos(ps.yaw_deg * kDegToRad);
+    p.sin_yaw = std::sin(ps.yaw_deg * kDegToRad);
+    p.half_x = 0.5 * ps.size[0];
+    p.half_y = 0.5 * ps.size[1];
+    const double radius = std::hypot(p.half_x, p.half_y);
+    const double centre_m = base_height_m(p.center_n, p.center_e);
+    p.level_m = centre_m + ps.height_m;
+    p.low_m = plane_height_m(p.center_n, p.center_e) - std::hypot(grad_n_, grad_e_) * radius - bound_m_;
+    p.raised = ps.height_m > 0.0;
+    if (!p.raised)
+      ditch_depth_bound_m_ = std::max(ditch_depth_bound_m_, -ps.height_m + 2.0 * (centre_m - p.low_m));
+    patches_.push_back(p);
+  }
+}
+
+void Ground::make_rough_field(double roughness_m, std::uint64_t seed) {
 
   // Wave vectors on the lattice of the period; distinct (and not opposite), so
   // that the K sinusoids are uncorrelated and the field's variance is K a^2 / 2.
@@ -71,7 +92,7 @@ Ground::Ground(const GroundSpec& spec, std::uint64_t seed) {
     }
     phase[static_cast<std::size_t>(w)] = 2.0 * kPi * rng.uniform();
   }
-  const double amplitude = spec.roughness_m * std::sqrt(2.0 / kWaves);
+  const double amplitude = roughness_m * std::sqrt(2.0 / kWaves);
   grid_.assign(static_cast<std::size_t>(kCells) * kCells, 0.0f);
   // sin(a + b) = sin a cos b + cos a sin b: one table per axis and wave, then
   // two products per cell. The angles are whole lattice steps, so exactly periodic.
@@ -127,11 +148,55 @@ double Ground::roughness_m(double n, double e) const {
   return (1.0 - wx) * ((1.0 - wy) * h00 + wy * h01) + wx * ((1.0 - wy) * h10 + wy * h11);
 }
 
+bool Ground::Patch::contains(double n, double e) const {
+  const double dn = n - center_n, de = e - center_e;
+  return std::abs(dn * cos_yaw + de * sin_yaw) <= half_x && std::abs(-dn * sin_yaw + de * cos_yaw) <= half_y;
+}
+
+double Ground::height_m(double n, double e) const {
+  const double base = base_height_m(n, e);
+  for (const Patch& p : patches_)
+    if (p.contains(n, e)) return p.raised ? std::max(base, p.level_m) : std::min(base, p.level_m);
+  return base;
+}
+
 double Ground::lowest_height_m(double n, double e, double radius_m) const {
-  return plane_height_m(n, e) - std::hypot(grad_n_, grad_e_) * radius_m - bound_m_;
+  return plane_height_m(n, e) - std::hypot(grad_n_, grad_e_) * radius_m - bound_m_ - ditch_depth_bound_m_;
 }
 
 double Ground::intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max) const {
+  double t = base_intersect(o, u, t_max);
+  for (const Patch& p : patches_) {
+    if (p.raised) {  // a box from the lowest ground below it up to its top
+      Primitive prism;
+      prism.center_n = p.center_n;
+      prism.center_e = p.center_e;
+      prism.cos_yaw = p.cos_yaw;
+      prism.sin_yaw = p.sin_yaw;
+      prism.half_x = p.half_x;
+      prism.half_y = p.half_y;
+      prism.d_top = -p.level_m;
+      prism.d_bottom = -p.low_m;
+      t = std::min(t, intersect_box(prism, o, u));
+    } else if (t != kNoHit && p.contains(o.x() + t * u.x(), o.y() + t * u.y())) {
+      // The ray went below the base ground inside the ditch: it flies on in the
+      // void until the floor or the far wall (where it leaves the footprint).
+      const double t_floor = u.z() > 1e-12 ? (-p.level_m - o.z()) / u.z() : kNoHit;
+      // Leaving the footprint: the exit of the vertical prism around it.
+      double t_in = -kNoHit, t_out = kNoHit;
+      const double dn = o.x() - p.center_n, de = o.y() - p.center_e;
+      const double ox = dn * p.cos_yaw + de * p.sin_yaw, oy = -dn * p.sin_yaw + de * p.cos_yaw;
+      const double ux = u.x() * p.cos_yaw + u.y() * p.sin_yaw, uy = -u.x() * p.sin_yaw + u.y() * p.cos_yaw;
+      clip_slab(ox, ux, -p.half_x, p.half_x, t_in, t_out);
+      clip_slab(oy, uy, -p.half_y, p.half_y, t_in, t_out);
+      const double t_hit = std::max(t, std::min(t_floor, t_out));
+      t = t_hit <= t_max ? t_hit : kNoHit;
+    }
+  }
+  return t <= t_max ? t : kNoHit;
+}
+
+double Ground::base_intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max) const {
   // Height above the plane along the ray: a_plane(t) = a0 - rate * t.
   const double a0 = -o.z() - plane_height_m(o.x(), o.y());
   const double rate = u.z() + grad_n_ * u.x() + grad_e_ * u.y();
@@ -142,7 +207,7 @@ double Ground::intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, dou
     return t <= t_max ? t : kNoHit;
   }
   auto above = [&](double t) {
-    return -(o.z() + t * u.z()) - height_m(o.x() + t * u.x(), o.y() + t * u.y());
+    return -(o.z() + t * u.z()) - base_height_m(o.x() + t * u.x(), o.y() + t * u.y());
   };
   // Only where the plane is within the field's bound can the ray meet the ground.
   double t_lo = 0.0;

@@ -26,10 +26,21 @@ class ScenarioError : public std::runtime_error {
   std::string why_;
 };
 
+// A level patch of ground: raised (a platform, a low roof, a loading ramp's top)
+// or sunk (a ditch, a pit). Its surface is flat at the ground height at its
+// centre + height_m; its sides are vertical. Patches must not overlap.
+struct PlatformSpec {
+  std::array<double, 2> center{0.0, 0.0};  // n, e
+  std::array<double, 2> size{4.0, 4.0};    // extent along its own x, y
+  double yaw_deg = 0.0;                    // rotation of its own x from north
+  double height_m = 0.3;                   // > 0: platform; < 0: ditch
+};
+
 struct GroundSpec {
   double slope_deg = 0.0;      // rising toward slope_dir_deg
   double slope_dir_deg = 0.0;  // direction of steepest ascent, from north, clockwise
   double roughness_m = 0.0;    // std of a smooth random height field
+  std::vector<PlatformSpec> platforms;
 };
 
 enum class TimestampAt { kStep0, kRear };
@@ -69,6 +80,8 @@ struct FlightSpec {
   double roll_deg = 0.0;
   double sway_deg = 0.0;
   double sway_period_s = 4.0;
+  double start_hold_s = 0.0;        // time at the first waypoint before the flight moves (on the ground before take-off)
+  double hover_yaw_rate_dps = 0.0;  // during the hover at the end the heading turns at this rate
 };
 
 enum class ObjectKind { kBox, kCylinder, kWire };

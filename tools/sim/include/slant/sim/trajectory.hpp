@@ -1,6 +1,7 @@
 #pragma once
-// The true flight: straight legs between waypoints at constant speed, then a
-// hover at the last one; attitude = trims + sway, yaw along the leg or fixed.
+// The true flight: an optional hold at the first waypoint, straight legs
+// between waypoints at constant speed, then a hover at the last one (turning at
+// the hover yaw rate); attitude = trims + sway, yaw along the leg or fixed.
 #include <vector>
 
 #include <Eigen/Core>
@@ -29,6 +30,8 @@ class Trajectory {
   // Pose at flight time t_s (clamped to [0, end]).
   TruePose at(double t_s) const;
   Eigen::Vector3d position(double t_s) const;
+  // Time spent in the hover at the end by flight time t_s (0 before it).
+  double hover_s(double t_s) const;
   void attitude(double t_s, double& roll_rad, double& pitch_rad, double& yaw_rad) const;
 
  private:
@@ -46,6 +49,7 @@ class Trajectory {
   double path_time_s_ = 0.0, end_s_ = 0.0;
   double roll_trim_rad_ = 0.0, pitch_trim_rad_ = 0.0;
   double sway_rad_ = 0.0, sway_period_s_ = 1.0;
+  double hover_yaw_rate_rad_s_ = 0.0;
 };
 
 }  // namespace slant::sim

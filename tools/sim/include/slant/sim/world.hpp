@@ -19,6 +19,8 @@ inline constexpr double kNoHit = std::numeric_limits<double>::infinity();
 // wavelengths of 1.5-4 m, sampled once on a 0.125 m grid that repeats every 64 m
 // (the wave vectors are whole multiples of 2 pi / 64 m, so the field is exactly
 // periodic) and interpolated bilinearly. The grid keeps ray casting cheap.
+// Platforms and ditches (GroundSpec::platforms) are level patches with vertical
+// sides on top of that: part of the ground, so the truth height is to their surface.
 class Ground {
  public:
   static constexpr int kWaves = 8;
@@ -30,7 +32,9 @@ class Ground {
 
   double plane_height_m(double n, double e) const { return grad_n_ * n + grad_e_ * e; }
   double roughness_m(double n, double e) const;
-  double height_m(double n, double e) const { return plane_height_m(n, e) + roughness_m(n, e); }
+  double base_height_m(double n, double e) const { return plane_height_m(n, e) + roughness_m(n, e); }
+  // The surface: the base ground, raised to a platform's top or sunk to a ditch's floor.
+  double height_m(double n, double e) const;
   // The field never exceeds this in magnitude.
   double roughness_bound_m() const { return bound_m_; }
   // Lowest ground within `radius_m` of (n, e), or a value below it.
@@ -40,6 +44,17 @@ class Ground {
   double intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max) const;
 
  private:
+  struct Patch {
+    double center_n, center_e, cos_yaw, sin_yaw, half_x, half_y;
+    double level_m;   // the top (platform) or floor (ditch), up
+    double low_m;     // lowest base ground under the footprint (a platform's sides reach down to it)
+    bool raised;
+    bool contains(double n, double e) const;
+  };
+  void make_rough_field(double roughness_m, std::uint64_t seed);
+  double base_intersect(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max) const;
+  std::vector<Patch> patches_;
+  double ditch_depth_bound_m_ = 0.0;
   double grad_n_ = 0.0, grad_e_ = 0.0;
   std::vector<float> grid_;  // kCells x kCells, row = north index; empty when smooth
   double bound_m_ = 0.0;
