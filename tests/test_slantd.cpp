@@ -8,6 +8,7 @@
 #include <catch2/catch.hpp>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <thread>
 #include <vector>
@@ -294,18 +295,86 @@ TEST_CASE("outputs: DISTANCE_SENSOR range and covariance") {
   h.height_m = 2.346;
   h.sigma_m = 0.03;
   const HeightRange range = height_range(12.0 * kDegToRad, 30.0);
-  const mavlink::DistanceSensor m = distance_sensor_message(h, 123'456'789'000, range);
+  const Eigen::Quaterniond level = Eigen::Quaterniond::Identity();
+  const mavlink::DistanceSensor m = distance_sensor_message(h, level, 123'456'789'000, range);
   CHECK(m.time_boot_ms == 123'456);
   CHECK(m.current_distance_cm == 235);
   CHECK(m.min_distance_cm == 10);
   CHECK(m.max_distance_cm == 624);
   CHECK(m.covariance_cm2 == 9);
+  CHECK(m.signal_quality_pct == 89);  // sigma 0.03 m
   CHECK(m.orientation == mavlink::kMavSensorRotationPitch270);
   CHECK(m.type == mavlink::kMavDistanceSensorLaser);
   h.height_m = 8.0;
-  CHECK(distance_sensor_message(h, 0, range).current_distance_cm == 624);
+  CHECK(distance_sensor_message(h, level, 0, range).current_distance_cm == 624);
   h.height_m = 0.02;
-  CHECK(distance_sensor_message(h, 0, range).current_distance_cm == 10);
+  CHECK(distance_sensor_message(h, level, 0, range).current_distance_cm == 10);
+}
+
+TEST_CASE("outputs: DISTANCE_SENSOR signal quality from sigma") {
+  // 100 - 90 ln(sigma / 0.02) / ln 25 between 0.02 m and 0.5 m.
+  CHECK(signal_quality_pct(0.005) == 100);
+  CHECK(signal_quality_pct(0.02) == 100);
+  CHECK(signal_quality_pct(0.05) == 74);  // ln 2.5 / ln 25 = 0.285
+  CHECK(signal_quality_pct(0.1) == 55);   // ln 5 / ln 25 = 0.5
+  CHECK(signal_quality_pct(0.2) == 36);   // ln 10 / ln 25 = 0.715
+  CHECK(signal_quality_pct(0.5) == 10);
+  CHECK(signal_quality_pct(3.0) == 10);
+  // Unknown sigma: 0, MAVLink's "unknown" (never 1, "invalid").
+  CHECK(signal_quality_pct(0.0) == 0);
+  CHECK(signal_quality_pct(-0.1) == 0);
+  CHECK(signal_quality_pct(std::nan("")) == 0);
+  CHECK(signal_quality_pct(std::numeric_limits<double>::infinity()) == 0);
+  // Monotonic: never rises with sigma, never below 10 while sigma is known.
+  int last = 100;
+  for (double sigma = 0.001; sigma < 2.0; sigma *= 1.01) {
+    const int q = signal_quality_pct(sigma);
+    CHECK(q <= last);
+    CHECK(q >= 10);
+    last = q;
+  }
+}
+
+TEST_CASE("outputs: DISTANCE_SENSOR is the distance along body z, height / cos(tilt)") {
+  HeightEstimate h;
+  h.status = HeightStatus::kValid;
+  h.sigma_m = 0.05;
+  const HeightRange range = height_range(12.0 * kDegToRad, 30.0);
+  const auto attitude = [](double roll_deg, double pitch_deg, double yaw_deg) {
+    return Eigen::Quaterniond(Eigen::AngleAxisd(yaw_deg * kDegToRad, Eigen::Vector3d::UnitZ()) *
+                              Eigen::AngleAxisd(pitch_deg * kDegToRad, Eigen::Vector3d::UnitY()) *
+                              Eigen::AngleAxisd(roll_deg * kDegToRad, Eigen::Vector3d::UnitX()));
+  };
+  // Rolled 20 deg, 2 m above the ground: 200 / cos 20 deg = 212.84 cm.
+  h.height_m = 2.0;
+  const Eigen::Quaterniond rolled = attitude(20.0, 0.0, 0.0);
+  CHECK(body_z_distance_m(2.0, rolled) == Approx(2.0 / std::cos(20.0 * kDegToRad)));
+  mavlink::DistanceSensor m = distance_sensor_message(h, rolled, 0, range);
+  CHECK(m.current_distance_cm == 213);
+  CHECK(m.current_distance_cm == std::lround(200.0 / std::cos(20.0 * kDegToRad)));
+  // What an autopilot does with it: times R(2,2) gives the height back.
+  CHECK(m.current_distance_cm * rolled.toRotationMatrix()(2, 2) == Approx(200.0).margin(0.5));
+  // Heading does not matter; pitch and roll together: cos(tilt) = cos(roll) cos(pitch).
+  CHECK(distance_sensor_message(h, attitude(20.0, 0.0, 135.0), 0, range).current_distance_cm == 213);
+  CHECK(distance_sensor_message(h, attitude(-20.0, 0.0, 0.0), 0, range).current_distance_cm == 213);
+  h.height_m = 3.0;
+  CHECK(distance_sensor_message(h, attitude(10.0, -15.0, 40.0), 0, range).current_distance_cm ==
+        315);  // 300 / (cos 10 deg cos 15 deg) = 315.37
+  CHECK(distance_sensor_message(h, attitude(0.0, 0.0, 0.0), 0, range).current_distance_cm == 300);
+  // Clamped into the range: 6.00 m rolled 20 deg is 6.39 m along body z, above 6.24 m.
+  h.height_m = 6.0;
+  CHECK(distance_sensor_message(h, rolled, 0, range).current_distance_cm == 624);
+  h.height_m = 0.05;
+  CHECK(distance_sensor_message(h, rolled, 0, range).current_distance_cm == 10);
+  // Body z pointing up: no distance (NaN), sent as max + 1, which both autopilots reject.
+  h.height_m = 2.0;
+  const Eigen::Quaterniond upside_down = attitude(180.0, 0.0, 0.0);
+  CHECK(std::isnan(body_z_distance_m(2.0, upside_down)));
+  CHECK(distance_sensor_message(h, upside_down, 0, range).current_distance_cm == 625);
+  // Quality and covariance go with the sigma, not the tilt.
+  m = distance_sensor_message(h, rolled, 0, range);
+  CHECK(m.signal_quality_pct == 74);
+  CHECK(m.covariance_cm2 == 25);
 }
 
 TEST_CASE("outputs: OBSTACLE_DISTANCE puts a box in the sectors it covers, seen from the nose") {

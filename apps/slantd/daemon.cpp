@@ -396,10 +396,12 @@ void Daemon::on_scan(const ScanResult& r, std::int64_t t_arrival_ns) {
     gate_.update(r, config_.pipeline.gate_method);
   }
   ++height_status_[std::min(static_cast<std::size_t>(r.height.status), height_status_.size() - 1)];
-  // Height only from fresh navigation, never a stale one dressed as valid.
+  // Height only from fresh navigation, never a stale one dressed as valid, and
+  // only with this scan's attitude: the distance sent is along its body z axis.
   if (r.height.valid()) {
-    if (nav_fresh(monotonic_now_ns(), nullptr)) {
-      const mavlink::DistanceSensor m = distance_sensor_message(r.height, r.t_ns, height_range_);
+    if (r.pose_status != PoseStatus::kNoAttitude && nav_fresh(monotonic_now_ns(), nullptr)) {
+      const mavlink::DistanceSensor m =
+          distance_sensor_message(r.height, r.pose.q_ned_body, r.t_ns, height_range_);
       send(sender_.encode_distance_sensor(frame_.data(), frame_.size(), m));
       ++distance_sensor_sent_;
     } else {

@@ -41,17 +41,41 @@ std::uint8_t covariance_cm2(double sigma_m) {
   return static_cast<std::uint8_t>(std::max(1L, std::lround(var_cm2)));
 }
 
-mavlink::DistanceSensor distance_sensor_message(const HeightEstimate& height, std::int64_t t_ns,
-                                                const HeightRange& range, std::uint8_t id) {
+std::uint8_t signal_quality_pct(double sigma_m) {
+  if (!(sigma_m > 0.0) || !std::isfinite(sigma_m)) return 0;
+  constexpr double kBestSigma = 0.02, kWorstSigma = 0.5;
+  constexpr double kBest = 100.0, kWorst = 10.0;
+  if (sigma_m <= kBestSigma) return static_cast<std::uint8_t>(kBest);
+  if (sigma_m >= kWorstSigma) return static_cast<std::uint8_t>(kWorst);
+  const double f = std::log(sigma_m / kBestSigma) / std::log(kWorstSigma / kBestSigma);
+  return static_cast<std::uint8_t>(std::lround(kBest - (kBest - kWorst) * f));
+}
+
+double body_z_distance_m(double height_m, const Eigen::Quaterniond& q_ned_body) {
+  const double cos_tilt = q_ned_body.normalized().toRotationMatrix()(2, 2);
+  if (!(cos_tilt > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  return height_m / cos_tilt;
+}
+
+mavlink::DistanceSensor distance_sensor_message(const HeightEstimate& height,
+                                                const Eigen::Quaterniond& q_ned_body,
+                                                std::int64_t t_ns, const HeightRange& range,
+                                                std::uint8_t id) {
   mavlink::DistanceSensor m;
   m.time_boot_ms = boot_ms(t_ns);
   m.min_distance_cm = range.min_cm;
   m.max_distance_cm = range.max_cm;
-  m.current_distance_cm = clamp_cm(height.height_m * 100.0, range.min_cm, range.max_cm);
+  const double distance_m = body_z_distance_m(height.height_m, q_ned_body);
+  // Body z not pointing down (NaN): beyond max, which both autopilots reject,
+  // rather than the floor clamp_cm makes of a NaN.
+  m.current_distance_cm = std::isnan(distance_m)
+                              ? static_cast<std::uint16_t>(range.max_cm + 1)
+                              : clamp_cm(distance_m * 100.0, range.min_cm, range.max_cm);
   m.type = mavlink::kMavDistanceSensorLaser;
   m.id = id;
   m.orientation = mavlink::kMavSensorRotationPitch270;
   m.covariance_cm2 = covariance_cm2(height.sigma_m);
+  m.signal_quality_pct = signal_quality_pct(height.sigma_m);
   return m;
 }
 

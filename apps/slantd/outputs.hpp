@@ -25,10 +25,28 @@ HeightRange height_range(double kappa_rad, double max_range_m);
 // (sigma 0, NaN), at most 254, at least 1.
 std::uint8_t covariance_cm2(double sigma_m);
 
-// DISTANCE_SENSOR for a valid height measured at host time t_ns (laser,
-// PITCH_270); the distance is clamped into the range.
-mavlink::DistanceSensor distance_sensor_message(const HeightEstimate& height, std::int64_t t_ns,
-                                                const HeightRange& range, std::uint8_t id = 0);
+// DISTANCE_SENSOR signal quality [%] of a height with standard uncertainty
+// sigma_m: 100 up to 0.02 m, then falling linearly in log(sigma) to 10 at
+// 0.5 m and beyond (0.1 m gives 55). A known sigma never gives 1, which both
+// autopilots read as an invalid reading; 0 ("unknown") when sigma is not
+// estimated (0 or NaN), as covariance_cm2 gives 255 then.
+std::uint8_t signal_quality_pct(double sigma_m);
+
+// Distance along the body z axis from the body origin to flat ground height_m
+// below it: height / cos(tilt), where cos(tilt) is R(2,2) of the body-to-NED
+// rotation. This is what a rangefinder fixed to the body looking straight down
+// (PITCH_270) would read; both autopilots multiply it by the same cos(tilt)
+// to get the height back. NaN when the body z axis does not point down.
+double body_z_distance_m(double height_m, const Eigen::Quaterniond& q_ned_body);
+
+// DISTANCE_SENSOR for a valid height measured at host time t_ns with the
+// attitude of that scan (laser, PITCH_270): the distance along body z, clamped
+// into the range (max + 1, out of range, if body z does not point down);
+// signal quality and covariance from the height's sigma.
+mavlink::DistanceSensor distance_sensor_message(const HeightEstimate& height,
+                                                const Eigen::Quaterniond& q_ned_body,
+                                                std::int64_t t_ns, const HeightRange& range,
+                                                std::uint8_t id = 0);
 
 // Milliseconds / microseconds of the host monotonic clock (time since boot,
 // as MAVLink's time_boot_ms means for a companion computer).
