@@ -6,8 +6,12 @@ Run by ctest (tests/CMakeLists.txt, "# --- daemon") with the project venv's pyth
 MODE:
   height-gate  slant-emulator serves the scanner on a pty and sends its navigation to
                this script, which re-sends it to slantd with pymavlink; slantd's output
-               is parsed with pymavlink: DISTANCE_SENSOR at ~40 Hz within 0.10 m of the
-               truth, the gate where it stands, OBSTACLE_DISTANCE sectors, HEARTBEAT.
+               is parsed with pymavlink: DISTANCE_SENSOR at ~40 Hz, times the cosine of
+               the true tilt within 0.10 m of the true height, signal quality 1..100; the
+               gate where it stands, OBSTACLE_DISTANCE sectors, HEARTBEAT.
+  tilt         as above, flying rolled 15 deg and swaying 8 deg: DISTANCE_SENSOR is the
+               distance along body z (height / cos tilt), longer than the height by
+               what the tilt makes.
   nav-loss     as above; the relay stops for 1.5 s: no valid output 200 ms after the
                last navigation, STATUSTEXT, valid again when navigation comes back.
   bad-input    slantd --sim; garbage, wrong-source, bad-CRC, NaN, unknown-message and
@@ -76,6 +80,11 @@ right = [0.0, 3.0]
 # so the truth is the navigation itself (flat ground: height = -z).
 SCENARIO_CLIMB = 'name = "slantd-climb"\nseed = 7\n[flight]\nspeed_mps = 5.0\n' \
     'waypoints = [[-40.0, 0.0, -2.5], [20.0, 0.0, -3.5]]\n' + SCENARIO_COMMON
+# Level at 3 m, rolled 15 deg and swaying 8 deg (roll 15 + 8 sin, pitch 8 cos, period
+# 3 s: tilt 6..23 deg), to tell the distance along body z from the height.
+SCENARIO_TILTED = 'name = "slantd-tilted"\nseed = 7\n[flight]\nspeed_mps = 5.0\n' \
+    'roll_deg = 15.0\nsway_deg = 8.0\nsway_period_s = 3.0\n' \
+    'waypoints = [[-40.0, 0.0, -3.0], [20.0, 0.0, -3.0]]\n' + SCENARIO_COMMON
 # Level at 3 m: the truth is 3.00 m all the time (for --sim, where we do not see the nav).
 SCENARIO_LEVEL = 'name = "slantd-level"\nseed = 7\n[flight]\nspeed_mps = 5.0\n' \
     'waypoints = [[-40.0, 0.0, -3.0], [20.0, 0.0, -3.0]]\n' + SCENARIO_COMMON
@@ -184,6 +193,7 @@ class Relay:
         self.target = None
         self.enabled = True
         self.truth_t, self.truth_z, self.truth_n = [], [], []
+        self.attitude_t, self.attitude_cos = [], []  # cos(tilt) = R(2,2) = cos(roll) cos(pitch)
         self.sent_t = []
         self.stop = False
         self.thread = threading.Thread(target=self.run, daemon=True)
@@ -206,6 +216,8 @@ class Relay:
                     frame = self.mav.local_position_ned_encode(m.time_boot_ms, m.x, m.y, m.z,
                                                                m.vx, m.vy, m.vz)
                 elif kind == "ATTITUDE":
+                    self.attitude_t.append(t)
+                    self.attitude_cos.append(math.cos(m.roll) * math.cos(m.pitch))
                     frame = self.mav.attitude_encode(m.time_boot_ms, m.roll, m.pitch, m.yaw,
                                                      m.rollspeed, m.pitchspeed, m.yawspeed)
                 else:
@@ -226,6 +238,16 @@ class Relay:
         t0, t1 = self.truth_t[i - 1], self.truth_t[i]
         z0, z1 = self.truth_z[i - 1], self.truth_z[i]
         return -(z0 + (z1 - z0) * (t - t0) / max(t1 - t0, 1e-9))
+
+    def truth_cos_tilt(self, t):
+        """cos(tilt) of the navigation's attitude at time t (linear between the samples);
+        None outside the samples."""
+        i = bisect.bisect_left(self.attitude_t, t)
+        if i <= 0 or i >= len(self.attitude_t):
+            return None
+        t0, t1 = self.attitude_t[i - 1], self.attitude_t[i]
+        c0, c1 = self.attitude_cos[i - 1], self.attitude_cos[i]
+        return c0 + (c1 - c0) * (t - t0) / max(t1 - t0, 1e-9)
 
     def close(self):
         self.stop = True
@@ -336,8 +358,10 @@ def deadline_checks(s, label):
           f"{s.get('cpu_worst_ms', 0):.2f} ms")
 
 
-def distance_checks(out, t0, t1, truth, label):
-    """DISTANCE_SENSOR between t0 and t1: rate, fields, height against truth(t)."""
+def distance_checks(out, t0, t1, truth, label, cos_tilt=lambda t: 1.0):
+    """DISTANCE_SENSOR between t0 and t1: rate, fields, and the distance along body z
+    times cos_tilt(t) (the true attitude's; level flight: 1) against the height truth(t).
+    Returns the (distance, height, cos tilt) triples compared, in metres."""
     ds = out.of("DISTANCE_SENSOR", t0, t1)
     span = t1 - t0
     rate = len(ds) / span if span > 0 else 0
@@ -353,30 +377,38 @@ def distance_checks(out, t0, t1, truth, label):
     covs = sorted({m.covariance for _, m in ds})
     check(all(1 <= c <= 100 for c in covs), f"{label}: covariance from the estimate's sigma, "
           f"within 1..100 cm^2 (valid heights have sigma <= 0.10 m): {covs}")
+    qualities = sorted({m.signal_quality for _, m in ds})
+    check(all(1 <= q <= 100 for q in qualities), f"{label}: signal quality from the estimate's "
+          f"sigma, within 1..100 % (0 = unknown, 1 = invalid to an autopilot): {qualities}")
     check(m0.get_srcSystem() == 1 and m0.get_srcComponent() == 191,
           f"{label}: sent as 1/191 (onboard computer), got "
           f"{m0.get_srcSystem()}/{m0.get_srcComponent()}")
-    errors = []
+    compared, errors = [], []
     for _, m in ds:
-        h = truth(m.time_boot_ms / 1000.0)
-        if h is not None:
-            errors.append(m.current_distance / 100.0 - h)
+        t = m.time_boot_ms / 1000.0
+        h, c = truth(t), cos_tilt(t)
+        if h is not None and c is not None:
+            d = m.current_distance / 100.0
+            compared.append((d, h, c))
+            errors.append(d * c - h)
     if errors:
         worst = max(abs(e) for e in errors)
         check(len(errors) >= 0.8 * len(ds), f"{label}: {len(errors)} of {len(ds)} heights "
               "have a truth to compare with")
-        check(worst <= 0.10, f"{label}: height within 0.10 m of the truth: median error "
-              f"{statistics.median(errors):+.3f} m, worst {worst:.3f} m over {len(errors)}")
+        check(worst <= 0.10, f"{label}: distance x cos(true tilt) within 0.10 m of the true "
+              f"height: median error {statistics.median(errors):+.3f} m, worst {worst:.3f} m "
+              f"over {len(errors)}")
     else:
         check(False, f"{label}: no truth for any DISTANCE_SENSOR")
+    return compared
 
 
 def start_relay_setup(args, dialect, faults=None, duration=None, links="", realtime="",
-                      signing_key=None):
+                      signing_key=None, scenario_text=SCENARIO_CLIMB):
     """slant-emulator -> relay (pymavlink) -> slantd --config; returns (emu, slantd, relay, out).
     links, realtime: more lines for those sections of slantd's configuration."""
     bin_dir, work = args["bin"], args["work"]
-    scenario = write(os.path.join(work, "climb.toml"), SCENARIO_CLIMB)
+    scenario = write(os.path.join(work, "flight.toml"), scenario_text)
     link = os.path.join(work, "utm")
     out = Output(dialect, signing_key)
     relay = Relay(dialect, signing_key)
@@ -437,7 +469,8 @@ def mode_height_gate(args, dialect):
     check(rc == 0, f"slantd stopped by SIGTERM exits 0 (got {rc})")
     text = slantd.text()
     check("summary:" in text, "slantd printed its summary on SIGTERM")
-    distance_checks(out, t_start + 4.0, t_start + 12.0, relay.truth_height, "relayed nav")
+    distance_checks(out, t_start + 4.0, t_start + 12.0, relay.truth_height, "relayed nav",
+                    relay.truth_cos_tilt)
 
     all_gates = out.of("SLANT_GATE")
     gates = [(t, m) for t, m in all_gates if m.state != 0]
@@ -532,7 +565,29 @@ def mode_nav_loss(args, dialect):
     check(first_back is not None and first_back <= 0.5,
           f"valid again {first_back if first_back is None else round(first_back * 1000)} ms after "
           "navigation returned (limit 500 ms)")
-    distance_checks(out, t_resume + 1.0, t_resume + 2.9, relay.truth_height, "after the loss")
+    distance_checks(out, t_resume + 1.0, t_resume + 2.9, relay.truth_height, "after the loss",
+                    relay.truth_cos_tilt)
+
+
+def mode_tilt(args, dialect):
+    emu, slantd, relay, out = start_relay_setup(args, dialect, scenario_text=SCENARIO_TILTED)
+    t_start = time.monotonic()
+    time.sleep(11.0)
+    rc = stop_relay_setup(emu, slantd, relay, out)
+    check(rc == 0, f"slantd stopped by SIGTERM exits 0 (got {rc})")
+    compared = distance_checks(out, t_start + 4.0, t_start + 10.0, relay.truth_height,
+                               "rolled and swaying", relay.truth_cos_tilt)
+    if not compared:
+        return
+    # The distance is along body z: longer than the height by height (1 / cos - 1).
+    tilts = [math.degrees(math.acos(min(1.0, c))) for _, _, c in compared]
+    expected = statistics.median(h / c - h for _, h, c in compared)
+    excess = statistics.median(d - h for d, h, _ in compared)
+    check(min(tilts) < 10.0 and max(tilts) > 20.0,
+          f"the flight tilts from {min(tilts):.1f} to {max(tilts):.1f} deg")
+    check(expected > 0.08 and abs(excess - expected) <= 0.05,
+          f"distance exceeds the height by {excess:.3f} m (median), as height (1 / cos tilt - 1) "
+          f"= {expected:.3f} m does; a vertical height would not")
 
 
 def mode_bad_input(args, dialect):
@@ -800,7 +855,7 @@ def main():
     with tempfile.TemporaryDirectory(dir=work, prefix=f"{mode}-") as tmp:
         args = {"bin": bin_dir, "work": tmp}
         dialect = Dialect(dialect_dir)
-        modes = {"height-gate": mode_height_gate, "nav-loss": mode_nav_loss,
+        modes = {"height-gate": mode_height_gate, "nav-loss": mode_nav_loss, "tilt": mode_tilt,
                  "bad-input": mode_bad_input, "unplug": mode_unplug, "deadlines": mode_deadlines,
                  "slow-disk": mode_slow_disk, "links": mode_links}
         if mode not in modes:
