@@ -588,6 +588,14 @@ def mode_tilt(args, dialect):
     check(expected > 0.08 and abs(excess - expected) <= 0.05,
           f"distance exceeds the height by {excess:.3f} m (median), as height (1 / cos tilt - 1) "
           f"= {expected:.3f} m does; a vertical height would not")
+    # How old a reading is when it arrives (time_boot_ms is the middle of the sweep, on the
+    # same CLOCK_MONOTONIC): what EKF2_RNG_DELAY is for, as PX4 stamps it on arrival.
+    ages = sorted(1000.0 * (t - m.time_boot_ms / 1000.0)
+                  for t, m in out.of("DISTANCE_SENSOR", t_start + 4.0, t_start + 10.0))
+    if ages:
+        median, p95 = statistics.median(ages), ages[int(0.95 * (len(ages) - 1))]
+        check(0.0 < median <= 100.0, f"a DISTANCE_SENSOR arrives {median:.1f} ms (median; "
+              f"p95 {p95:.1f} ms, max {ages[-1]:.1f} ms) after the middle of its sweep")
 
 
 def mode_bad_input(args, dialect):
