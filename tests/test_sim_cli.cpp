@@ -141,6 +141,7 @@ TEST_CASE("slant-sim: imav2010 recording reads back: channels, SCIP scans, MAVLi
   slant::sim::Simulator::Event kind{};
   std::size_t scan_i = 0, nav_i = 0;
   int range_mismatches = 0;
+  std::vector<int> ground_rays;  // per scan: steps whose range value came from the ground
   while (sim.next(kind, *sim_scan, sim_nav)) {
     if (kind == slant::sim::Simulator::Event::kScan) {
       REQUIRE(scan_i < listener.scans.size());
@@ -151,6 +152,11 @@ TEST_CASE("slant-sim: imav2010 recording reads back: channels, SCIP scans, MAVLi
       CHECK(scan_record_t_ns[scan_i] == sim_scan->t_last_byte_ns);
       for (std::size_t k = 0; k < 1081; ++k)
         if (got.range_mm[k] != sim_scan->range_mm[k]) ++range_mismatches;
+      int on_ground = 0;
+      for (std::size_t k = 0; k < 1081; ++k)
+        if (sim_scan->hit[k] == slant::sim::World::kHitGround && sim_scan->range_mm[k] > 5)  // 1..5: codes
+          ++on_ground;
+      ground_rays.push_back(on_ground);
       ++scan_i;
     } else {
       REQUIRE(nav_i < attitudes.size());
@@ -172,16 +178,25 @@ TEST_CASE("slant-sim: imav2010 recording reads back: channels, SCIP scans, MAVLi
   CHECK(nav_decoder.counters().frames_ok == 2 * 601);
   CHECK(nav_decoder.counters().total_dropped() == 0);
 
-  // Truth: the header of scenario.md, one row per scan, t_s = the scan record's time.
+  // Truth: the header of scenario.md plus ground_rays, one row per scan, t_s = the scan
+  // record's time.
+  REQUIRE(ground_rays.size() == 480);
   const std::vector<std::string> rows = lines_of(read_text(truth_path));
   REQUIRE(rows.size() == 481);
-  CHECK(rows[0] == "t_s,scan,n,e,d,roll_deg,pitch_deg,yaw_deg,hag_m");
+  CHECK(rows[0] == "t_s,scan,n,e,d,roll_deg,pitch_deg,yaw_deg,hag_m,ground_rays");
   for (std::size_t i = 1; i < rows.size(); ++i) {
     double t_s = 0, n = 0, e = 0, d = 0, roll = 0, pitch = 0, yaw = 0, hag = 0;
     long long scan = -1;
-    REQUIRE(std::sscanf(rows[i].c_str(), "%lf,%lld,%lf,%lf,%lf,%lf,%lf,%lf,%lf", &t_s, &scan, &n,
-                        &e, &d, &roll, &pitch, &yaw, &hag) == 9);
+    int on_ground = -1;
+    REQUIRE(std::sscanf(rows[i].c_str(), "%lf,%lld,%lf,%lf,%lf,%lf,%lf,%lf,%lf,%d", &t_s, &scan, &n,
+                        &e, &d, &roll, &pitch, &yaw, &hag, &on_ground) == 10);
     CHECK(scan == static_cast<long long>(i - 1));
+    CHECK(on_ground == ground_rays[i - 1]);
+    // Level at 3 m, kappa 12 deg: a ray at alpha from the front meets the flat ground at
+    // 3 / (cos(alpha) sin(12 deg)), within the 30 m range for |alpha| <= 61.25 deg, i.e.
+    // 2 * 245 + 1 = 491 steps; a pillar in the scan line hides a few of them.
+    CHECK(on_ground <= 492);
+    CHECK(on_ground >= 470);
     CHECK(t_s == Approx(static_cast<double>(scan_record_t_ns[i - 1]) * 1e-9).margin(1e-9));
     CHECK(hag == Approx(3.0).margin(1e-6));
     CHECK(d == Approx(-3.0).margin(1e-6));

@@ -1,7 +1,7 @@
 // slant-sim SCENARIO.toml --out LOG.slog [--truth TRUTH.csv]
 // Flies a scenario and writes what the links would have carried: the scanner's
 // SCIP 2.0 bytes (channels 1/2) and the MAVLink navigation datagrams (channel 3),
-// stamped with simulation time, plus the truth file of scenario.md.
+// stamped with simulation time, plus the truth file of scenario.md (with one more column, ground_rays).
 #include <array>
 #include <cerrno>
 #include <cmath>
@@ -33,6 +33,19 @@ constexpr std::int64_t kFirstCommandNs = 10 * kMs;
 constexpr std::int64_t kCommandSpacingNs = 10 * kMs;
 constexpr std::int64_t kReplyDelayNs = 1 * kMs;
 static_assert(kFirstCommandNs + 6 * kCommandSpacingNs < Simulator::kFlightStartNs);
+
+// Steps of a scan whose return (a range value, not a code) came from the ground:
+// the truth column ground_rays, which tells the evaluation whether the downward
+// rays of that scan met the ground at all.
+int ground_rays(const slant::sim::SimScan& scan, const slant::sim::SensorSpec& sn) {
+  const auto kLastCode = static_cast<std::uint32_t>(slant::RangeCode::kOther);
+  int n = 0;
+  for (int k = sn.first_step; k <= sn.last_step; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    if (scan.hit[i] == slant::sim::World::kHitGround && scan.range_mm[i] > kLastCode) ++n;
+  }
+  return n;
+}
 
 class Failure : public std::runtime_error {
  public:
@@ -122,10 +135,10 @@ class RecordingWriter {
         append(Channel::kScannerRx, scan->t_last_byte_ns, buf_.data(), n);
         if (truth) {
           const auto& p = scan->truth;
-          std::fprintf(truth, "%.9f,%lld,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f\n",
+          std::fprintf(truth, "%.9f,%lld,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d\n",
                        static_cast<double>(scan->t_last_byte_ns) * 1e-9,
                        static_cast<long long>(scans_), p.n, p.e, p.d, p.roll_deg, p.pitch_deg,
-                       p.yaw_deg, p.hag_m);
+                       p.yaw_deg, p.hag_m, ground_rays(*scan, sn));
         }
         ++scans_;
       } else {
@@ -187,7 +200,7 @@ int main(int argc, char** argv) {
     if (!truth_path.empty()) {
       truth = std::fopen(truth_path.c_str(), "w");
       if (!truth) throw Failure(truth_path + ": cannot open for writing: " + std::strerror(errno));
-      std::fputs("t_s,scan,n,e,d,roll_deg,pitch_deg,yaw_deg,hag_m\n", truth);
+      std::fputs("t_s,scan,n,e,d,roll_deg,pitch_deg,yaw_deg,hag_m,ground_rays\n", truth);
     }
     recording.write_startup();
     recording.write_flight(truth);
