@@ -48,6 +48,144 @@ class HeightStats(unittest.TestCase):
         self.assertAlmostEqual(s["p95_m"], 0.9505, places=9)
 
 
+class HeightCoverage(unittest.TestCase):
+    def test_availability_counts_the_scans_that_meet_the_ground(self):
+        valid = [1, 1, 0, 1, 0, 1]
+        rays = [400, 10, 500, 31, 29, 30]  # 30 is just enough, 29 is not
+        on_ground = metrics.meets_ground(rays, 6)
+        self.assertEqual(metrics.kMinGroundRays, 30)
+        self.assertEqual(on_ground.tolist(), [True, False, True, True, False, True])
+        a = metrics.availability(np.array(valid, bool), on_ground)
+        self.assertEqual(a["ground_scans"], 4)
+        self.assertEqual(a["available_scans"], 3)  # scans 0, 3, 5; scan 1 is valid off the ground
+        self.assertAlmostEqual(a["availability"], 0.75)
+        self.assertEqual(a["valid_off_ground"], 1)
+
+    def test_availability_without_ground_rays_counts_every_scan(self):
+        s = metrics.height_stats([3.0] * 4, [3.0, math.nan, 3.1, 2.9], [1, 0, 1, 1], ["scan"] * 4)
+        self.assertFalse(s["ground_rays_known"])
+        self.assertEqual(s["ground_scans"], 4)
+        self.assertAlmostEqual(s["availability"], 0.75)
+        s = metrics.height_stats([3.0] * 4, [3.0, math.nan, 3.1, 2.9], [1, 0, 1, 1], ["scan"] * 4,
+                                 ground_rays=[0, 0, 491, 491])
+        self.assertTrue(s["ground_rays_known"])
+        self.assertEqual(s["ground_scans"], 2)
+        self.assertAlmostEqual(s["availability"], 1.0)
+        self.assertEqual(s["valid_off_ground"], 1)
+
+    def test_availability_of_no_scan_on_the_ground_is_not_a_number(self):
+        a = metrics.availability(np.array([True, False]), metrics.meets_ground([0, 12], 2))
+        self.assertEqual(a["ground_scans"], 0)
+        self.assertTrue(math.isnan(a["availability"]))
+
+    def test_coverage_of_a_crafted_ramp(self):
+        # |errors| 0.005 .. 0.995 in steps of 0.01, alternating sign, sigma 0.25:
+        # 50 lie within 0.5 (2 sigma), 75 within 0.75 (3 sigma).
+        k = np.arange(1, 101)
+        err = (k - 0.5) * 0.01 * np.where(k % 2, 1.0, -1.0)
+        c = metrics.sigma_coverage(err, np.full(100, 0.25))
+        self.assertEqual(c["sigma_scans"], 100)
+        self.assertEqual(c["sigma_missing_scans"], 0)
+        self.assertAlmostEqual(c["within_2sigma"], 0.50)
+        self.assertAlmostEqual(c["within_3sigma"], 0.75)
+
+    def test_coverage_per_scan_sigma(self):
+        c = metrics.sigma_coverage([0.15, 0.15, -0.15, 0.15], [0.1, 0.07, 0.045, 0.04])
+        self.assertAlmostEqual(c["within_2sigma"], 0.25)  # only 0.15 <= 0.2
+        self.assertAlmostEqual(c["within_3sigma"], 0.5)   # 0.15 <= 0.3 and <= 0.21
+
+    def test_no_sigma_is_not_measured(self):
+        for sigma in ([0.0, 0.0, 0.0], [math.nan] * 3):
+            with self.subTest(sigma=sigma):
+                c = metrics.sigma_coverage([0.0, 0.1, 0.2], sigma)
+                self.assertEqual(c["sigma_scans"], 0)
+                self.assertEqual(c["sigma_missing_scans"], 3)
+                self.assertTrue(math.isnan(c["within_2sigma"]))
+                self.assertTrue(math.isnan(c["within_3sigma"]))
+
+    def test_a_scan_without_sigma_among_others_counts_as_outside(self):
+        c = metrics.sigma_coverage([0.1, 0.1, 0.0, 0.1], [0.1, 0.0, 0.0, math.nan])
+        self.assertEqual(c["sigma_scans"], 1)
+        self.assertEqual(c["sigma_missing_scans"], 3)
+        self.assertAlmostEqual(c["within_2sigma"], 0.5)  # scan 0, and scan 2 whose error is 0
+
+    def test_height_stats_coverage_over_the_valid_scans_only(self):
+        s = metrics.height_stats([3.0] * 4, [3.1, math.nan, 3.5, 2.95], [1, 0, 1, 1], ["terrain"] * 4,
+                                 sigma_m=[0.1, 5.0, 0.1, 0.05])
+        # valid errors 0.1, 0.5, -0.05 with sigma 0.1, 0.1, 0.05
+        self.assertEqual(s["sigma_scans"], 3)
+        self.assertAlmostEqual(s["within_2sigma"], 2 / 3)
+        self.assertAlmostEqual(s["within_3sigma"], 2 / 3)
+        s = metrics.height_stats([3.0] * 2, [3.1, 3.0], [1, 1], ["scan"] * 2)  # no sigma given
+        self.assertTrue(math.isnan(s["within_2sigma"]))
+
+    def test_pooled_is_over_the_scans_not_a_mean_of_scenarios(self):
+        # A: 10 valid scans of 10 on the ground, all within 2 sigma.
+        a = (np.full(10, 0.01), np.full(10, 0.1), np.ones(10, bool), np.ones(10, bool))
+        # B: 30 valid of 40 on the ground (and 10 off it); 15 within 2 sigma, 27 within 3 sigma.
+        err_b = np.concatenate([np.full(15, 0.1), np.full(12, 0.25), np.full(3, -0.4)])
+        valid_b = np.concatenate([np.ones(30, bool), np.zeros(20, bool)])
+        ground_b = np.concatenate([np.ones(40, bool), np.zeros(10, bool)])
+        b = (err_b, np.full(30, 0.1), valid_b, ground_b)
+        p = metrics.pooled_height([a, b])
+        self.assertEqual(p["runs"], 2)
+        self.assertEqual(p["valid_scans"], 40)
+        self.assertEqual(p["ground_scans"], 50)
+        self.assertAlmostEqual(p["availability"], 40 / 50)
+        self.assertAlmostEqual(p["within_2sigma"], 25 / 40)  # the mean of 100 % and 50 % would be 75 %
+        self.assertAlmostEqual(p["within_3sigma"], 37 / 40)
+        self.assertAlmostEqual(p["rmse_m"], math.sqrt((10 * 0.01**2 + 15 * 0.1**2 + 12 * 0.25**2 + 3 * 0.4**2) / 40))
+        self.assertAlmostEqual(p["max_m"], 0.4)
+        one = metrics.pooled_height([b])
+        self.assertAlmostEqual(one["within_2sigma"], 0.5)
+        self.assertAlmostEqual(one["availability"], 0.75)
+        self.assertTrue(math.isnan(metrics.pooled_height([])["within_2sigma"]))
+
+
+class HeightClass(unittest.TestCase):
+    FLIGHT = {"waypoints": [[-40.0, 0.0, -3.0], [20.0, 0.0, -3.0]]}
+    PAPER_NOISE = {"nav": {"attitude_sigma_deg": 0.5}, "sensor": {"range_sigma_m": 0.01}}
+
+    def test_flat_paper_level_noise(self):
+        self.assertEqual(metrics.height_class(dict(self.PAPER_NOISE, flight=self.FLIGHT))[0], metrics.FLAT)
+        self.assertEqual(metrics.height_class({})[0], metrics.FLAT)  # every default: flat, 1 cm range noise
+
+    def test_slope_altitude_and_steps(self):
+        sloped = dict(self.PAPER_NOISE, ground={"slope_deg": 5.0},
+                      flight={"waypoints": [[-40.0, 0.0, 0.4995], [20.0, 0.0, -4.7498]]})
+        cls, why = metrics.height_class(sloped)
+        self.assertEqual(cls, metrics.SLOPES)
+        self.assertIn("slope", why)
+        climb = dict(self.PAPER_NOISE, flight={"waypoints": [[-40.0, 0.0, -2.0], [0.0, 0.0, -4.5]]})
+        self.assertEqual(metrics.height_class(climb)[0], metrics.SLOPES)
+        # Flying 3 m above a 5 deg slope all the way: the slope counts, the height above ground does not change.
+        self.assertNotIn("height above ground", why)
+
+    def test_objects_under_the_track(self):
+        platform = {"kind": "box", "center": [0.0, 1.0], "size": [4.0, 3.0, 0.5]}
+        beside = {"kind": "box", "center": [0.0, 3.0], "size": [0.1, 0.1, 6.0]}  # a pillar 3 m off the track
+        bump = {"kind": "cylinder", "center": [5.0, 0.2], "radius_m": 0.4, "height_m": 0.02}
+        turned = {"kind": "box", "center": [0.0, 2.0], "size": [0.2, 4.5, 1.0], "yaw_deg": 90.0}  # 4.5 m along n
+        drum = {"kind": "cylinder", "center": [5.0, 0.3], "radius_m": 0.4, "height_m": 1.0}
+        for objects, cls in (([platform], metrics.SLOPES), ([beside], metrics.FLAT), ([bump], metrics.FLAT),
+                             ([turned], metrics.FLAT), ([drum], metrics.SLOPES),
+                             ([dict(turned, yaw_deg=0.0)], metrics.SLOPES)):
+            with self.subTest(objects=objects):
+                self.assertEqual(metrics.height_class(dict(self.PAPER_NOISE, flight=self.FLIGHT, object=objects))[0],
+                                 cls)
+
+    def test_heavy_noise_wins(self):
+        for nav, sensor in (({"attitude_sigma_deg": 2.0}, {}), ({}, {"range_sigma_m": 0.03}),
+                            ({"attitude_sigma_deg": 1.99}, {"range_sigma_m": 0.0299})):
+            with self.subTest(nav=nav, sensor=sensor):
+                heavy = nav.get("attitude_sigma_deg", 0) >= 2 or sensor.get("range_sigma_m", 0) >= 0.03
+                cls = metrics.height_class({"nav": nav, "sensor": sensor, "ground": {"slope_deg": 5.0}})[0]
+                self.assertEqual(cls, metrics.HEAVY_NOISE if heavy else metrics.SLOPES)
+        self.assertEqual(metrics.HEIGHT_LIMITS_M[metrics.HEAVY_NOISE], (0.12, 0.35))
+        self.assertEqual(metrics.HEIGHT_LIMITS_M[metrics.SLOPES], (0.08, 0.25))
+        self.assertEqual(metrics.HEIGHT_LIMITS_M[metrics.FLAT], (0.03, 0.10))
+
+
 class Gate(unittest.TestCase):
     def test_right_and_wrong_by_centre_and_width(self):
         found = [1, 1, 1, 0, 1]
@@ -163,6 +301,28 @@ class Readers(unittest.TestCase):
         f.write_text(",".join(data.TRUTH_COLUMNS) + "\n" + "0.1,0,1,2,3,0,0,0,3\n" + "0.2,1,1,x,3,0,0,0,3\n")
         with self.assertRaisesRegex(data.DataError, r"r\.csv: line 3: column 'e': not a number: 'x'"):
             data.read_truth(f)
+
+    def test_truth_with_and_without_ground_rays(self):
+        f = self.path / "t.csv"
+        f.write_text(",".join(data.TRUTH_COLUMNS) + ",ground_rays\n0.1,0,1,2,-3,0,0,0,3,491\n0.2,1,1,2,-3,0,0,0,3,12\n")
+        t = data.read_truth(f)
+        self.assertEqual(t[data.TRUTH_GROUND_RAYS].tolist(), [491.0, 12.0])
+        self.assertEqual(metrics.meets_ground(t.get(data.TRUTH_GROUND_RAYS), 2).tolist(), [True, False])
+        f.write_text(",".join(data.TRUTH_COLUMNS) + "\n0.1,0,1,2,-3,0,0,0,3\n")
+        t = data.read_truth(f)
+        self.assertNotIn(data.TRUTH_GROUND_RAYS, t)
+        self.assertEqual(metrics.meets_ground(t.get(data.TRUTH_GROUND_RAYS), 1).tolist(), [True])
+        f.write_text(",".join(data.TRUTH_COLUMNS) + ",ground_rays\n0.1,0,1,2,-3,0,0,0,3,many\n")
+        with self.assertRaisesRegex(data.DataError, r"line 2: column 'ground_rays': not a number: 'many'"):
+            data.read_truth(f)
+
+    def test_replay_sigma_read_or_absent(self):
+        f = self.path / "r.csv"
+        f.write_text(",".join(data.REPLAY_COLUMNS + ["height_sigma_m"]) + "\n"
+                     "0.1,1,2.95,1,400,0,0,0,,,,,0.0310\n0.2,2,,0,0,0,0,0,,,,,0.0000\n")
+        self.assertEqual(data.read_replay(f)[data.REPLAY_SIGMA].tolist(), [0.031, 0.0])
+        f.write_text(",".join(data.REPLAY_COLUMNS) + "\n0.1,1,2.95,1,400,0,0,0,,,,\n")
+        self.assertTrue(math.isnan(data.read_replay(f)[data.REPLAY_SIGMA][0]))
 
     def test_csv_missing_column(self):
         f = self.path / "r.csv"

@@ -20,10 +20,15 @@ class DataError(Exception):
 
 
 TRUTH_COLUMNS = ["t_s", "scan", "n", "e", "d", "roll_deg", "pitch_deg", "yaw_deg", "hag_m"]
+# slant-sim appends this one (tools/sim/README.md): the steps of the scan whose return came
+# from the ground. An older truth file has no such column; then every scan counts as meeting it.
+TRUTH_GROUND_RAYS = "ground_rays"
 # cli.md fixes these first columns; the rest are optional extras of slant-replay.
 REPLAY_COLUMNS = ["t_s", "scan", "height_m", "height_valid", "ground_points", "obstacle_points", "boxes",
                   "gate_found", "gate_n", "gate_e", "gate_width_m", "gate_hits"]
 REPLAY_TEXT_COLUMNS = {"height_status", "height_source", "tracker_state"}
+# cli.md: the claimed 1-sigma of height_m (empty or 0 without a height or an estimate).
+REPLAY_SIGMA = "height_sigma_m"
 
 
 def read_scenario(path: Path) -> dict:
@@ -46,10 +51,11 @@ def scenario_summary(path: Path) -> str:
     return text if end < 0 else text[: end + 1]
 
 
-def read_csv(path: Path, required: list, text_columns=frozenset()) -> dict:
+def read_csv(path: Path, required: list, text_columns=frozenset(), optional_numbers=frozenset()) -> dict:
     """Columns as arrays: numbers as float (empty cells NaN), text columns as str.
-    The required columns must be numbers (or be named in text_columns); any other
-    column is read as numbers if every cell is one, else as text."""
+    The required columns must be numbers (or be named in text_columns), and so must
+    the optional_numbers where present; any other column is read as numbers if every
+    cell is one, else as text."""
     with open(path, newline="") as f:
         reader = csv.reader(f)
         try:
@@ -71,7 +77,7 @@ def read_csv(path: Path, required: list, text_columns=frozenset()) -> dict:
             try:
                 values[i] = float(cell) if cell != "" else math.nan
             except ValueError:
-                if name not in required:
+                if name not in required and name not in optional_numbers:
                     values = np.array(cells, dtype=object)
                     break
                 raise DataError(f"{path}: line {i + 2}: column '{name}': not a number: {cell[:40]!r}") from None
@@ -80,12 +86,15 @@ def read_csv(path: Path, required: list, text_columns=frozenset()) -> dict:
 
 
 def read_truth(path: Path) -> dict:
-    return read_csv(path, TRUTH_COLUMNS)
+    """The truth CSV; TRUTH_GROUND_RAYS only where the file has it."""
+    return read_csv(path, TRUTH_COLUMNS, optional_numbers={TRUTH_GROUND_RAYS})
 
 
 def read_replay(path: Path) -> dict:
-    cols = read_csv(path, REPLAY_COLUMNS, REPLAY_TEXT_COLUMNS)
+    """The replay CSV; without REPLAY_SIGMA (an older build) every sigma is NaN."""
+    cols = read_csv(path, REPLAY_COLUMNS, REPLAY_TEXT_COLUMNS, optional_numbers={REPLAY_SIGMA})
     n = len(cols["scan"])
+    cols.setdefault(REPLAY_SIGMA, np.full(n, math.nan))
     cols.setdefault("height_source", np.array(["scan"] * n, dtype=object))
     cols.setdefault("gate_candidates", np.full(n, math.nan))
     return cols

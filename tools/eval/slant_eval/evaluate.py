@@ -18,7 +18,9 @@ class Scenario:
     summary: str
     gate: metrics.GateTruth | None
     pillars: list
+    height_class: tuple = (metrics.FLAT, "")  # (class, why) of metrics.height_class
     truth: dict | None = None  # truth CSV columns, once simulated
+    on_ground: np.ndarray | None = None  # per truth scan: its downward rays meet the ground
     heading_ne: np.ndarray | None = None
     to_gate_m: np.ndarray | None = None  # along-track distance to the gate centre per truth scan
 
@@ -29,10 +31,11 @@ class Scenario:
         if "gate" in toml:
             gate = metrics.GateTruth(np.array(toml["gate"]["left"], float), np.array(toml["gate"]["right"], float))
         return Scenario(toml.get("name", path.stem), path, toml, data.scenario_summary(path), gate,
-                        metrics.pillar_objects(toml))
+                        metrics.pillar_objects(toml), metrics.height_class(toml))
 
     def set_truth(self, truth: dict) -> None:
         self.truth = truth
+        self.on_ground = metrics.meets_ground(truth.get(data.TRUTH_GROUND_RAYS), len(truth["scan"]))
         pos = np.column_stack([truth["n"], truth["e"]])
         self.heading_ne = metrics.headings(pos)
         if self.gate is not None:
@@ -66,7 +69,15 @@ class RunScore:
     pillars: list = field(default_factory=list)  # [(pillar, match or None)]
     final_gate: dict | None = None
     boxes: int = 0
+    # Per truth scan: a valid height; the claimed 1-sigma (NaN where not valid or not given).
+    height_valid: np.ndarray | None = None
+    sigma_series: np.ndarray | None = None
 
+    def height_sample(self, sc: Scenario):
+        """(errors of the valid scans, their sigmas, valid per scan, on_ground per scan),
+        the input of metrics.pooled_height."""
+        v = self.height_valid
+        return (self.height_series[v] - sc.truth["hag_m"][v], self.sigma_series[v], v, sc.on_ground)
 
 
 def score_gate(sc: Scenario, replay: dict) -> GateScore | None:
@@ -101,12 +112,17 @@ def score_run(sc: Scenario, csv: Path, final: Path | None) -> RunScore:
     height = np.full(n, np.nan)
     valid = np.zeros(n, bool)
     source = np.array(["none"] * n, dtype=object)
+    sigma = np.full(n, np.nan)
     height[ti] = replay["height_m"][ri]
     valid[ti] = replay["height_valid"][ri] > 0.5
     source[ti] = replay["height_source"][ri]
+    sigma[ti] = replay[data.REPLAY_SIGMA][ri]
+    valid &= np.isfinite(height)
     height[~valid] = np.nan
-    stats = metrics.height_stats(sc.truth["hag_m"], height, valid, source)
-    score = RunScore(stats, height, score_gate(sc, replay))
+    sigma[~valid] = np.nan
+    stats = metrics.height_stats(sc.truth["hag_m"], height, valid, source, sigma,
+                                 sc.truth.get(data.TRUTH_GROUND_RAYS))
+    score = RunScore(stats, height, score_gate(sc, replay), height_valid=valid, sigma_series=sigma)
     if final is not None:
         fin = data.read_final(final)
         score.final_gate = fin.get("gate")

@@ -39,13 +39,89 @@ def ground_height_m(ground: dict, n: float, e: float) -> float:
 
 # --- height ------------------------------------------------------------------
 
+# A scan's downward rays "meet the ground" when at least this many of its returns
+# came from the ground (truth column ground_rays): the height method's default
+# min_ground_rays (HeightConfig in include/slant/height.hpp), the fewest ground
+# returns from which it gives a height for a scan at all. A scan with fewer (too
+# high, hovering over an obstacle, most rays lost) is not held against availability.
+kMinGroundRays = 30
 
-def height_stats(truth_hag_m, height_m, valid, source) -> dict:
+
+def meets_ground(ground_rays, scans: int) -> np.ndarray:
+    """Per scan: do its downward rays meet the ground (ground_rays >= kMinGroundRays)?
+    ground_rays None (a truth file without the column) counts every scan."""
+    if ground_rays is None:
+        return np.ones(scans, bool)
+    rays = np.asarray(ground_rays, float)
+    if len(rays) != scans:
+        raise ValueError(f"ground_rays: {len(rays)} values for {scans} scans")
+    with np.errstate(invalid="ignore"):
+        return rays >= kMinGroundRays
+
+
+def availability(valid, on_ground) -> dict:
+    """Share of the scans whose rays meet the ground that have a valid height.
+    A valid height on a scan that does not meet the ground (a prediction) is
+    counted apart (valid_off_ground), not as available: the share stays <= 1."""
+    valid = np.asarray(valid, bool)
+    on_ground = np.asarray(on_ground, bool)
+    ground = int(on_ground.sum())
+    available = int((valid & on_ground).sum())
+    return {"ground_scans": ground, "available_scans": available,
+            "availability": available / ground if ground else float("nan"),
+            "valid_off_ground": int((valid & ~on_ground).sum())}
+
+
+def sigma_coverage(err, sigma) -> dict:
+    """Share of the scans with |err| <= 2 sigma and <= 3 sigma (sigma: the claimed
+    1-sigma of each height). A scan whose sigma is missing or not > 0 claims no
+    uncertainty that could cover an error, so it counts as outside unless its error
+    is exactly 0. When no scan has a sigma > 0 the coverage is not measured (NaN).
+    """
+    err = np.abs(np.asarray(err, float))
+    sigma = np.asarray(sigma, float)
+    if err.shape != sigma.shape:
+        raise ValueError(f"sigma_coverage: {err.shape} errors, {sigma.shape} sigmas")
+    with np.errstate(invalid="ignore"):
+        has_sigma = np.isfinite(sigma) & (sigma > 0)
+    out = {"sigma_scans": int(has_sigma.sum()), "sigma_missing_scans": int(len(err) - has_sigma.sum())}
+    if not has_sigma.any():
+        out.update(within_2sigma=float("nan"), within_3sigma=float("nan"))
+        return out
+    s = np.where(has_sigma, sigma, 0.0)
+    for k in (2, 3):
+        out[f"within_{k}sigma"] = float(np.count_nonzero(err <= k * s)) / len(err)
+    return out
+
+
+def pooled_height(runs) -> dict:
+    """Over the scans of several runs together, runs = [(valid errors, their sigmas,
+    valid per scan, on_ground per scan)]: availability, RMSE, max |error|, coverage."""
+    if not runs:
+        err = sigma = np.zeros(0)
+        valid = on_ground = np.zeros(0, bool)
+    else:
+        err = np.concatenate([np.asarray(r[0], float) for r in runs])
+        sigma = np.concatenate([np.asarray(r[1], float) for r in runs])
+        valid = np.concatenate([np.asarray(r[2], bool) for r in runs])
+        on_ground = np.concatenate([np.asarray(r[3], bool) for r in runs])
+    out = {"runs": len(runs), "valid_scans": int(len(err))}
+    out.update(availability(valid, on_ground))
+    stats = _error_stats(err, "")
+    out["rmse_m"], out["max_m"] = stats["rmse_m"], stats["max_m"]
+    out.update(sigma_coverage(err, sigma))
+    return out
+
+
+def height_stats(truth_hag_m, height_m, valid, source, sigma_m=None, ground_rays=None) -> dict:
     """Height error statistics over the valid scans, and over those whose height
-    came from the ground model below the aircraft (source "terrain").
+    came from the ground model below the aircraft (source "terrain"); availability
+    over the scans that meet the ground and the sigma coverage of the valid scans.
 
     truth_hag_m, height_m: per scan (height_m NaN where not valid); valid: bool;
-    source: per-scan strings. The valid fraction counts every truth scan.
+    source: per-scan strings; sigma_m: per-scan claimed 1-sigma (None: not given);
+    ground_rays: per-scan truth (None: every scan meets the ground). The valid
+    fraction counts every truth scan.
     """
     truth_hag_m = np.asarray(truth_hag_m, float)
     height_m = np.asarray(height_m, float)
@@ -54,6 +130,10 @@ def height_stats(truth_hag_m, height_m, valid, source) -> dict:
     err = height_m - truth_hag_m
     out = {"scans": int(len(truth_hag_m)), "valid_scans": int(valid.sum())}
     out["valid_fraction"] = out["valid_scans"] / out["scans"] if out["scans"] else 0.0
+    out["ground_rays_known"] = ground_rays is not None
+    out.update(availability(valid, meets_ground(ground_rays, len(truth_hag_m))))
+    sigma = np.full(len(truth_hag_m), np.nan) if sigma_m is None else np.asarray(sigma_m, float)
+    out.update(sigma_coverage(err[valid], sigma[valid]))
     out.update(_error_stats(err[valid], ""))
     from_below = valid & (source == "terrain")
     out.update(_error_stats(err[from_below], "terrain_"))
@@ -77,6 +157,81 @@ def _error_stats(err: np.ndarray, prefix: str) -> dict:
         prefix + "mean_m": float(err.mean()),
         prefix + "std_m": float(err.std()),
     }
+
+
+# --- height target classes -----------------------------------------------------
+
+# The accuracy a height must reach depends on what the scenario makes hard
+# (limits on RMSE and max |error| over the valid scans, metres).
+FLAT, SLOPES, HEAVY_NOISE = "flat", "slopes/steps/altitude", "heavy noise"
+HEIGHT_LIMITS_M = {FLAT: (0.03, 0.10), SLOPES: (0.08, 0.25), HEAVY_NOISE: (0.12, 0.35)}
+# Noise from these on is "heavy" (four times the paper-level 0.5 deg attitude
+# noise; three times the UTM-30LX's 1 cm range accuracy class).
+kHeavyAttitudeSigmaDeg = 2.0
+kHeavyRangeSigmaM = 0.03
+# An object under the flight track rising at least this far above the ground is a
+# step the height has to follow; lower ones are bumps in the grass.
+kStepMinHeightM = 0.05
+# Waypoints whose heights above the ground differ by more than this: an altitude change.
+kAltitudeChangeM = 0.1
+
+
+def _track_points(waypoints, spacing_m: float = 0.1) -> np.ndarray:
+    """Points (n, e) every spacing_m along the straight legs between the waypoints."""
+    wp = np.asarray(waypoints, float)[:, :2]
+    pts = [wp[:1]]
+    for a, b in zip(wp[:-1], wp[1:]):
+        steps = max(1, int(math.ceil(np.linalg.norm(b - a) / spacing_m)))
+        pts.append(a + (b - a) * (np.arange(1, steps + 1)[:, None] / steps))
+    return np.vstack(pts)
+
+
+def _under_track(obj: dict, track: np.ndarray) -> bool:
+    """Does the horizontal track pass over the object's footprint (box or cylinder)?"""
+    kind = obj.get("kind", "box")
+    centre = np.asarray(obj.get("center", [0.0, -3.0]), float)
+    rel = track - centre
+    if kind == "cylinder":
+        return bool(np.any(np.hypot(rel[:, 0], rel[:, 1]) <= float(obj["radius_m"])))
+    if kind != "box":
+        return False
+    yaw = math.radians(obj.get("yaw_deg", 0.0))
+    size = obj.get("size", [0.1, 0.1, 6.0])
+    x = rel[:, 0] * math.cos(yaw) + rel[:, 1] * math.sin(yaw)
+    y = -rel[:, 0] * math.sin(yaw) + rel[:, 1] * math.cos(yaw)
+    return bool(np.any((np.abs(x) <= size[0] / 2) & (np.abs(y) <= size[1] / 2)))
+
+
+def height_class(scenario: dict) -> tuple[str, str]:
+    """(class, why) from the scenario's keys (defaults of scenario.md): heavy noise
+    when attitude or range noise reach the heavy level; else slopes/steps/altitude
+    when the ground slopes, an object under the track is a step, or the height
+    above ground changes between waypoints; else flat. Heavy noise wins over a
+    slope: its limits are the wider ones, and noise is what the scenario adds."""
+    nav, sensor = scenario.get("nav", {}), scenario.get("sensor", {})
+    attitude = float(nav.get("attitude_sigma_deg", 0.0))
+    range_sigma = float(sensor.get("range_sigma_m", 0.01))
+    if attitude >= kHeavyAttitudeSigmaDeg or range_sigma >= kHeavyRangeSigmaM:
+        return HEAVY_NOISE, f"attitude noise {attitude:g}°, range noise {100 * range_sigma:g} cm"
+    ground = scenario.get("ground", {})
+    why = []
+    if float(ground.get("slope_deg", 0.0)) != 0.0:
+        why.append(f"ground slope {float(ground['slope_deg']):g}°")
+    waypoints = scenario.get("flight", {}).get("waypoints", [[-40.0, 0.0, -3.0], [20.0, 0.0, -3.0]])
+    track = _track_points(waypoints)
+    steps = [o for o in scenario.get("object", [])
+             if o.get("kind", "box") in ("box", "cylinder")
+             and float(o.get("base_m", 0.0)) + float(o["size"][2] if o.get("kind", "box") == "box"
+                                                     else o["height_m"]) >= kStepMinHeightM
+             and _under_track(o, track)]
+    if steps:
+        why.append(f"{len(steps)} object(s) under the track")
+    above = [-w[2] - ground_height_m(ground, w[0], w[1]) for w in waypoints]
+    if max(above) - min(above) > kAltitudeChangeM:
+        why.append(f"height above ground {min(above):.1f}–{max(above):.1f} m")
+    if why:
+        return SLOPES, ", ".join(why)
+    return FLAT, f"flat, attitude noise {attitude:g}°, range noise {100 * range_sigma:g} cm"
 
 
 # --- gate ----------------------------------------------------------------------
