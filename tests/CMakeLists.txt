@@ -100,7 +100,7 @@ slant_test(test_alloc LIBS slant::onboard slant::sim)
 # --- eval
 # The evaluation (tools/eval/run.py): its scoring and readers with known answers, and a
 # quick run through the real slant-sim and slant-replay of this build.
-foreach(group HeightStats HeightCoverage HeightClass Gate Pillars Readers Configs)
+foreach(group HeightStats HeightCoverage HeightClass HeightTargets Gate Pillars Readers Configs)
   add_test(NAME eval:metrics_${group}
            COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_eval_metrics.py ${group})
 endforeach()

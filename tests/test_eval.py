@@ -89,8 +89,39 @@ class QuickEvaluation(unittest.TestCase):
                 self.assertTrue(all(x is not None for x in d), d)
                 self.assertGreaterEqual(d[0], d[-1])
 
+    def test_height_availability_and_sigma_coverage(self):
+        for mode in self.summary["modes"]:
+            h = self.summary["runs"][f"imav2010/{mode}"]["height"]
+            with self.subTest(mode=mode):
+                # Level at 3 m over flat ground: every scan's downward rays meet the ground.
+                self.assertTrue(h["ground_rays_known"])
+                self.assertEqual(h["ground_scans"], 480)
+                self.assertEqual(h["available_scans"], h["valid_scans"])
+                self.assertAlmostEqual(h["availability"], h["valid_fraction"], places=12)
+        for mode in self.summary["modes"]:
+            h = self.summary["runs"][f"imav2010/{mode}"]["height"]
+            # Coverage is not measured (None) exactly when no valid height claims a sigma.
+            self.assertEqual(h["within_2sigma"] is None, h["sigma_scans"] == 0, mode)
+            self.assertEqual(h["sigma_scans"] + h["sigma_missing_scans"], h["valid_scans"], mode)
+        ours = self.summary["runs"]["imav2010/ours"]["height"]
+        self.assertEqual(ours["sigma_missing_scans"], 0)
+        # A sigma that means something: most errors within 2 sigma, at least as many within 3.
+        self.assertGreater(ours["within_2sigma"], 0.8)
+        self.assertGreaterEqual(ours["within_3sigma"], ours["within_2sigma"])
+        ht = self.summary["height_targets"]
+        self.assertEqual(ht["mode"], "ours")
+        self.assertEqual(ht["classes"]["imav2010"]["class"], "flat")
+        self.assertEqual(ht["pooled"]["ours"]["within_2sigma"], ours["within_2sigma"])  # one scenario
+        for check in ht["scenarios"]["imav2010"].values():
+            self.assertIn(check["status"], ("PASS", "FAIL"))
+        self.assertIn("height targets (every scenario):", self.proc.stdout)
+        report = (self.out / "report.md").read_text()
+        self.assertIn("## Height: availability, error and σ coverage", report)
+        self.assertIn("### Height: availability, accuracy and σ coverage (every scenario)", report)
+
     def test_targets_have_a_status_per_mode(self):
-        self.assertEqual(sorted({t["issue"] for t in self.summary["targets"]}), [3, 7])
+        self.assertEqual(sorted({t["issue"] for t in self.summary["targets"] if t["issue"] is not None}), [3, 7])
+        self.assertEqual({t["group"] for t in self.summary["targets"]} - {3, 7}, {"height"})
         for t in self.summary["targets"]:
             for mode in self.summary["modes"]:
                 self.assertIn(t["modes"][mode]["status"], ("PASS", "FAIL", "not measured"))

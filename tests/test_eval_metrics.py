@@ -15,7 +15,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tools" / "eval"))
 
-from slant_eval import configs, data, metrics  # noqa: E402
+from slant_eval import configs, data, evaluate, metrics, report  # noqa: E402
 
 GATE = metrics.GateTruth(np.array([0.0, -3.0]), np.array([0.0, 3.0]))
 
@@ -184,6 +184,117 @@ class HeightClass(unittest.TestCase):
         self.assertEqual(metrics.HEIGHT_LIMITS_M[metrics.HEAVY_NOISE], (0.12, 0.35))
         self.assertEqual(metrics.HEIGHT_LIMITS_M[metrics.SLOPES], (0.08, 0.25))
         self.assertEqual(metrics.HEIGHT_LIMITS_M[metrics.FLAT], (0.03, 0.10))
+
+
+class HeightTargets(unittest.TestCase):
+    """Two scored scenarios through evaluate.score_run and the report's height targets."""
+
+    @staticmethod
+    def flight(directory, name, toml, rays, valid, err, sigma):
+        path = Path(directory) / f"{name}.toml"
+        path.write_text(f"# {name}.\nname = \"{name}\"\n{toml}")
+        sc = evaluate.Scenario.load(path)
+        n = len(rays)
+        sc.set_truth({"t_s": np.arange(n) * 0.025, "scan": np.arange(n, dtype=float), "n": np.zeros(n),
+                      "e": np.zeros(n), "hag_m": np.full(n, 3.0), data.TRUTH_GROUND_RAYS: np.array(rays, float)})
+        csv_path = Path(directory) / f"{name}.csv"
+        lines = [",".join(data.REPLAY_COLUMNS + ["height_source", "height_sigma_m"])]
+        for i in range(n):
+            h = f"{3.0 + err[i]:.4f}" if valid[i] else ""
+            lines.append(f"{i * 0.025:.6f},{i},{h},{int(valid[i])},400,0,0,0,,,,,terrain,{sigma:.4f}")
+        csv_path.write_text("\n".join(lines) + "\n")
+        return sc, evaluate.score_run(sc, csv_path, None)
+
+    def setUp(self):
+        self.dir = tempfile.TemporaryDirectory()
+        # flat-a: 90 scans meet the ground, 89 of them and 5 of the other 10 valid; sigma 0.02:
+        # 88 errors of 0.01 (within 2 sigma), 5 of 0.05 (within 3 sigma), 1 of 0.07.
+        err = [0.01] * 88 + [0.05] * 5 + [0.07]
+        valid = [True] * 89 + [False] + [True] * 5 + [False] * 5
+        err_a = err[:89] + [0.0] + err[89:] + [0.0] * 5
+        a = self.flight(self.dir.name, "flat-a", "", [491] * 90 + [0] * 10, valid, err_a, 0.02)
+        # noisy-b: heavy noise, 50 valid scans, sigma 0.1: 48 errors of 0.1, one of 0.25, one of -0.34.
+        b = self.flight(self.dir.name, "noisy-b", "[nav]\nattitude_sigma_deg = 2.0\n", [300] * 50, [True] * 50,
+                        [0.1] * 48 + [0.25, -0.34], 0.1)
+        self.ctx = report.Context(
+            quick=False, scenarios={"flat-a": a[0], "noisy-b": b[0]},
+            modes={"ours": REPO / "tools" / "eval" / "ours.toml"},
+            scores={("flat-a", "ours"): a[1], ("noisy-b", "ours"): b[1]}, sweeps={}, thresholds=[], speed={},
+            speed_name="", calibration=None, figures={}, errors=[], warnings=[], elapsed_s=0.0, repo=REPO)
+
+    def tearDown(self):
+        self.dir.cleanup()
+
+    def test_per_scenario_checks(self):
+        a = report.height_checks(self.ctx, "flat-a", "ours")
+        self.assertAlmostEqual(a["availability"][0], 89 / 90)
+        self.assertEqual(a["availability"][2], report.FAIL)  # 98.9 % < 99 %
+        self.assertAlmostEqual(a["within_2sigma"][0], 88 / 94)
+        self.assertEqual(a["within_2sigma"][2], report.PASS)
+        self.assertAlmostEqual(a["within_3sigma"][0], 93 / 94)
+        self.assertEqual(a["within_3sigma"][2], report.PASS)
+        self.assertAlmostEqual(a["accuracy"][0], math.sqrt((88 * 0.01**2 + 5 * 0.05**2 + 0.07**2) / 94), places=6)
+        self.assertEqual(a["accuracy"][2], report.PASS)  # flat: <= 0.03, max 0.07 <= 0.10
+        b = report.height_checks(self.ctx, "noisy-b", "ours")
+        self.assertEqual(report.height_class(self.ctx, "noisy-b")[0], metrics.HEAVY_NOISE)
+        self.assertAlmostEqual(b["within_2sigma"][0], 0.96)
+        self.assertAlmostEqual(b["within_3sigma"][0], 0.98)
+        self.assertEqual(b["accuracy"][2], report.PASS)  # RMSE 0.115 <= 0.12, max 0.34 <= 0.35
+        self.assertEqual(b["availability"][2], report.PASS)
+
+    def test_a_percentage_never_shows_a_limit_it_misses(self):
+        self.assertEqual(report._pct(0.8999, (0.90, 0.98)), "89.99 %")  # not "90.0 %"
+        self.assertEqual(report._pct(0.90, (0.90, 0.98)), "90.0 %")
+        self.assertEqual(report._pct(0.9545, (0.93, 0.97)), "95.5 %")
+        self.assertEqual(report._pct(math.nan), "—")
+
+    def test_target_rows_pooled_and_each(self):
+        rows = [(what, per_mode["ours"]) for group, what, _, _, per_mode in report.targets(self.ctx)
+                if group == report.HEIGHT_GROUP]
+        self.assertEqual([what.split(",")[0] for what, _ in rows],
+                         ["height availability: valid heights / scans whose downward rays meet the ground "
+                          "(≥ 30 ground returns)"] + ["height within 2σ of the truth (σ = `height_sigma_m`)"]
+                         + ["height within 2σ of the truth"] + ["height within 3σ of the truth"] * 2
+                         + ["height RMSE and max error"] * 3)
+        # Pooled over the 144 valid scans: 136 within 2 sigma (94.4 %), 142 within 3 sigma (98.6 % < 99 %);
+        # flat-a has 98.9 % availability; no scenario of the slopes class.
+        self.assertEqual([status for _, (_, status) in rows],
+                         [report.FAIL, report.PASS, report.PASS, report.FAIL, report.PASS,
+                          report.PASS, report.NOT_MEASURED, report.PASS])
+        self.assertEqual(rows[0][1][0], "lowest 98.9 % (flat-a); failing: flat-a")
+        self.assertEqual(rows[1][1][0], "94.4 % of 144 valid scans, 2 scenarios")
+        self.assertEqual(rows[2][1][0], "93.6 % (flat-a) to 96.0 % (noisy-b); all 2 pass")
+        self.assertEqual(rows[3][1][0], "98.6 % of 144 valid scans, 2 scenarios")
+        self.assertIn("flat-a", rows[5][0])
+        self.assertIn("noisy-b", rows[7][0])
+        self.assertEqual(rows[7][1][0], "worst RMSE 0.115 m (noisy-b), worst max 0.340 m (noisy-b); passes")
+        p = report.pooled_height(self.ctx, "ours")
+        self.assertEqual(p["valid_scans"], 144)
+        self.assertAlmostEqual(p["within_2sigma"], 136 / 144)
+        self.assertAlmostEqual(p["within_3sigma"], 142 / 144)
+        self.assertAlmostEqual(p["availability"], (89 + 50) / (90 + 50))
+
+    def test_summary_and_report_tables(self):
+        rows = report.targets(self.ctx)
+        summary = report.summary(self.ctx, rows)
+        self.assertEqual(summary["height_targets"]["mode"], "ours")
+        self.assertEqual(summary["height_targets"]["scenarios"]["flat-a"]["availability"]["status"], "FAIL")
+        self.assertEqual(summary["height_targets"]["classes"]["noisy-b"]["class"], metrics.HEAVY_NOISE)
+        self.assertEqual(summary["height_targets"]["pooled"]["ours"]["valid_scans"], 144)
+        self.assertEqual(summary["runs"]["flat-a/ours"]["height"]["ground_scans"], 90)
+        self.assertEqual({t["group"] for t in summary["targets"]}, {3, 7, report.HEIGHT_GROUP})
+        self.assertTrue(all(t["issue"] is None for t in summary["targets"] if t["group"] == report.HEIGHT_GROUP))
+        text = report.markdown(self.ctx, rows)
+        self.assertIn("## Height: availability, error and σ coverage", text)
+        section = text.split("## Height: availability, error and σ coverage")[1].split("\n## ")[0]
+        table = [line for line in section.splitlines() if line.startswith("|")]
+        self.assertEqual(len(table), 2 + 2 + 1)  # header, rule, two scenarios, pooled
+        self.assertTrue(all(line.count("|") == 9 for line in table), table)  # 8 columns, no stray pipe
+        self.assertIn("| flat-a | ours | 89 / 90 | 98.9 % | 0.017 | 0.070 | 93.6 % | 98.9 % |", table)
+        self.assertIn("| **all (pooled)** | ours | 139 / 140 | 99.3 % |", table[-1])
+        targets = text.split("### Height: availability, accuracy and σ coverage")[1].split("\n## ")[0]
+        for line in (l for l in targets.splitlines() if l.startswith("|")):
+            self.assertIn(line.count("|"), (5, 7), line)  # 4 columns (one mode) or 6 (each scenario)
 
 
 class Gate(unittest.TestCase):

@@ -1,4 +1,4 @@
-"""The report: the targets of issues 3 and 7 per mode, the tables and the figures."""
+"""The report: the targets of issues 3 and 7 and the height targets per mode, the tables and the figures."""
 
 from __future__ import annotations
 
@@ -11,10 +11,25 @@ from pathlib import Path
 
 import numpy as np
 
-from . import configs
+from . import configs, metrics
 
 PASS, FAIL, NOT_MEASURED = "PASS", "FAIL", "not measured"
 DECOY_SCENARIOS = ("imav2010-clutter", "decoys-side", "decoys-behind")
+
+# The height targets over every scenario: their group in the target rows, the mode
+# the per-scenario table judges, and the limits.
+HEIGHT_GROUP = "height"
+HEIGHT_TARGET_MODE = "ours"
+kAvailabilityMin = 0.99          # in every scenario
+kCover2Pooled = (0.93, 0.97)     # |error| <= 2 sigma: a Gaussian 1-sigma gives 95.4 %
+kCover2Each = (0.90, 0.98)
+kCover3Pooled = 0.99             # |error| <= 3 sigma: a Gaussian gives 99.7 %
+kCover3Each = 0.97
+# Height target class by scenario name where the class derived from the scenario's
+# keys (metrics.height_class) is not to be used. imav2010, the paper's simulated
+# flight, is the reference of the flat class: named so that no edit of its file
+# moves it to another class unnoticed.
+HEIGHT_CLASS_BY_SCENARIO = {"imav2010": metrics.FLAT}
 
 
 @dataclass
@@ -90,6 +105,64 @@ def _pillar_error(ctx, name, mode):
 def _wrong_scans(ctx, name, mode):
     s = ctx.scores.get((name, mode))
     return s.gate.candidates.wrong_scans if s and s.gate else None
+
+
+def height_class(ctx, name) -> tuple[str, str]:
+    """(class, why) of a scenario for the height accuracy targets."""
+    cls, why = ctx.scenarios[name].height_class
+    if name in HEIGHT_CLASS_BY_SCENARIO:
+        named = HEIGHT_CLASS_BY_SCENARIO[name]
+        if named == cls:
+            return named, f"{why}; named in report.py"
+        return named, f"named in report.py (its keys give {cls}: {why})"
+    return cls, why
+
+
+def pooled_height(ctx, mode) -> dict:
+    """metrics.pooled_height over every scored scenario of a mode."""
+    return metrics.pooled_height([s.height_sample(ctx.scenarios[n]) for n, m, s in ctx.scored_runs() if m == mode])
+
+
+def _pct(x, limits=()) -> str:
+    """x as a percentage with one decimal, or more where one decimal would show a
+    limit that x does not reach (89.98 % against 90 %, not "90.0 %")."""
+    if x is None or not math.isfinite(x):
+        return "—"
+    digits = 1
+    while digits < 4 and any(x != lim and round(100 * x, digits) == round(100 * lim, digits) for lim in limits):
+        digits += 1
+    return fmt(100 * x, digits, " %")
+
+
+def _count(n, what) -> str:
+    return f"{n} {what}" + ("" if n == 1 else "s")
+
+
+def _between(x, lo, hi=math.inf) -> str:
+    return PASS if lo <= x <= hi else FAIL
+
+
+def height_checks(ctx, name, mode) -> dict:
+    """One scenario and mode against the per-scenario height targets:
+    {target: (value or NaN, text, status)} for availability, within_2sigma,
+    within_3sigma and accuracy (RMSE and max |error| against its class' limits)."""
+    s = ctx.scores.get((name, mode))
+    nan = float("nan")
+    if not s:
+        return {k: (nan, "—", NOT_MEASURED) for k in ("availability", "within_2sigma", "within_3sigma", "accuracy")}
+    h = s.height
+    out = {}
+    for key, lo, hi in (("availability", kAvailabilityMin, math.inf), ("within_2sigma", *kCover2Each),
+                        ("within_3sigma", kCover3Each, math.inf)):
+        v = h[key]
+        out[key] = (v, _pct(v, (lo, hi)), _between(v, lo, hi)) if math.isfinite(v) else (nan, "—", NOT_MEASURED)
+    rmse_lim, max_lim = metrics.HEIGHT_LIMITS_M[height_class(ctx, name)[0]]
+    rmse, mx = h["rmse_m"], h["max_m"]
+    if math.isfinite(rmse):
+        out["accuracy"] = (rmse, f"{rmse:.3f} / {mx:.3f} m", PASS if rmse <= rmse_lim and mx <= max_lim else FAIL)
+    else:
+        out["accuracy"] = (nan, "no valid height", FAIL)
+    return out
 
 
 def parse_calibration(text: str) -> dict:
@@ -211,6 +284,80 @@ def targets(ctx) -> list:
         need([flat, "imav2010-clutter"], reported_pillars))
     row(7, "calibration: κ off by 1.5°, mount roll off by 1° (calibration-flat)", "—", "both within 0.1°",
         calibration)
+
+    names = list(ctx.scenarios)
+
+    def every(key, describe):
+        """A per-scenario target over every scenario: PASS when each measured one passes."""
+        def measure(m):
+            checks = {n: height_checks(ctx, n, m)[key] for n in names}
+            measured = {n: c for n, c in checks.items() if c[2] != NOT_MEASURED}
+            if not measured:
+                return ("—", NOT_MEASURED)
+            failed = [n for n, c in measured.items() if c[2] == FAIL]
+            text = describe(measured)
+            text += f"; failing: {', '.join(failed)}" if failed else (f"; all {len(measured)} pass" if len(measured) > 1 else "; passes")
+            missing = [n for n in names if n not in measured]
+            if missing:
+                text += f"; not measured: {', '.join(missing)}"
+            return (text, FAIL if failed else PASS)
+        return measure
+
+    def lowest(measured):
+        n = min(measured, key=lambda k: measured[k][0])
+        return f"lowest {measured[n][1]} ({n})"
+
+    def extremes(measured):
+        lo = min(measured, key=lambda k: measured[k][0])
+        hi = max(measured, key=lambda k: measured[k][0])
+        return f"{measured[lo][1]} ({lo}) to {measured[hi][1]} ({hi})"
+
+    def pooled(key, lo, hi=math.inf):
+        def measure(m):
+            p = pooled_height(ctx, m)
+            v = p[key]
+            if not math.isfinite(v):
+                return ("—", NOT_MEASURED)
+            text = f"{_pct(v, (lo, hi))} of {p['valid_scans']} valid scans, {_count(p['runs'], 'scenario')}"
+            if p["sigma_missing_scans"]:
+                text += f", {p['sigma_missing_scans']} without a σ"
+            return (text, _between(v, lo, hi))
+        return measure
+
+    def accuracy(cls):
+        members = [n for n in names if height_class(ctx, n)[0] == cls]
+        rmse_lim, max_lim = metrics.HEIGHT_LIMITS_M[cls]
+
+        def measure(m):
+            if not members:
+                return ("no scenario of this class", NOT_MEASURED)
+            runs = {n: ctx.scores[(n, m)].height for n in members if (n, m) in ctx.scores}
+            if not runs:
+                return ("—", NOT_MEASURED)
+            failed = [n for n in members if height_checks(ctx, n, m)["accuracy"][2] != PASS]
+            rmse_n = max(runs, key=lambda n: runs[n]["rmse_m"] if math.isfinite(runs[n]["rmse_m"]) else math.inf)
+            max_n = max(runs, key=lambda n: runs[n]["max_m"] if math.isfinite(runs[n]["max_m"]) else math.inf)
+            text = (f"worst RMSE {fmt(runs[rmse_n]['rmse_m'], 3)} m ({rmse_n}), "
+                    f"worst max {fmt(runs[max_n]['max_m'], 3)} m ({max_n})")
+            text += f"; failing: {', '.join(failed)}" if failed else (f"; all {len(members)} pass" if len(members) > 1 else "; passes")
+            return (text, FAIL if failed else PASS)
+        return cls, members, f"≤ {rmse_lim:.2f} m, max ≤ {max_lim:.2f} m", measure
+
+    row(HEIGHT_GROUP, "height availability: valid heights / scans whose downward rays meet the ground "
+        f"(≥ {metrics.kMinGroundRays} ground returns), every scenario", "—",
+        f"≥ {100 * kAvailabilityMin:.0f} % in each", every("availability", lowest))
+    row(HEIGHT_GROUP, "height within 2σ of the truth (σ = `height_sigma_m`), pooled over all scenarios", "—",
+        f"{100 * kCover2Pooled[0]:.0f}–{100 * kCover2Pooled[1]:.0f} %", pooled("within_2sigma", *kCover2Pooled))
+    row(HEIGHT_GROUP, "height within 2σ of the truth, each scenario", "—",
+        f"{100 * kCover2Each[0]:.0f}–{100 * kCover2Each[1]:.0f} % in each", every("within_2sigma", extremes))
+    row(HEIGHT_GROUP, "height within 3σ of the truth, pooled over all scenarios", "—", f"≥ {100 * kCover3Pooled:.0f} %",
+        pooled("within_3sigma", kCover3Pooled))
+    row(HEIGHT_GROUP, "height within 3σ of the truth, each scenario", "—", f"≥ {100 * kCover3Each:.0f} % in each",
+        every("within_3sigma", lowest))
+    for cls in (metrics.FLAT, metrics.SLOPES, metrics.HEAVY_NOISE):
+        _, members, target, measure = accuracy(cls)
+        row(HEIGHT_GROUP, f"height RMSE and max error, class {cls}: "
+            + (", ".join(members) if members else "no scenario"), "—", target, measure)
     return rows
 
 
@@ -245,6 +392,77 @@ def targets_table(ctx, rows, issue) -> list:
 def _img(ctx, key, alt):
     path = ctx.figures.get(key)
     return [f"![{alt}]({Path(path).name})", ""] if path else [f"*({alt}: not drawn)*", ""]
+
+
+def height_targets_section(ctx, rows) -> list:
+    """The height targets over every scenario: the rows per mode, then each scenario in HEIGHT_TARGET_MODE."""
+    L = ["### Height: availability, accuracy and σ coverage (every scenario)", "",
+         "Availability = scans with a valid height / scans whose downward rays meet the ground: at least "
+         f"{metrics.kMinGroundRays} of the scan's returns came from the ground (the truth column `ground_rays` "
+         f"of `slant-sim`; {metrics.kMinGroundRays} is the height method's default `min_ground_rays`); a truth "
+         "file without that column counts every scan. σ = the replay's `height_sigma_m`, the uncertainty the "
+         "height claims; where a mode gives none (0 or empty), the coverage is not measured. Pooled = over "
+         "the valid scans of all scenarios together. RMSE and max |error| over the valid scans, against the "
+         "limits of the scenario's class: "
+         + "; ".join(f"**{c}** ≤ {r:.2f} m, max ≤ {m:.2f} m" for c, (r, m) in metrics.HEIGHT_LIMITS_M.items())
+         + f". Heavy noise: attitude noise ≥ {metrics.kHeavyAttitudeSigmaDeg:g}° or range noise ≥ "
+         f"{100 * metrics.kHeavyRangeSigmaM:g} cm (it takes precedence); slopes/steps/altitude: a sloping "
+         f"ground, a box or cylinder at least {100 * metrics.kStepMinHeightM:g} cm high under the track, or "
+         f"heights above ground at the waypoints more than {100 * metrics.kAltitudeChangeM:g} cm apart; "
+         "flat otherwise. The class comes from the scenario's keys unless `HEIGHT_CLASS_BY_SCENARIO` in "
+         "`tools/eval/slant_eval/report.py` names it.", ""]
+    L += targets_table(ctx, rows, HEIGHT_GROUP)
+    mode = HEIGHT_TARGET_MODE
+    L += [f"Each scenario in the mode **{mode}**:", ""]
+    if mode not in ctx.modes:
+        return L + [f"The mode {mode} did not run.", ""]
+
+    def cell(check):
+        _, text, status = check
+        return text if status == NOT_MEASURED else f"{text} **{status}**"
+
+    body = []
+    for n in ctx.scenarios:
+        cls, why = height_class(ctx, n)
+        c = height_checks(ctx, n, mode)
+        body.append([n, f"{cls} ({why})", cell(c["availability"]), cell(c["within_2sigma"]),
+                     cell(c["within_3sigma"]), cell(c["accuracy"])])
+    p = pooled_height(ctx, mode)
+    pooled2 = (p["within_2sigma"], _pct(p["within_2sigma"], kCover2Pooled),
+               _between(p["within_2sigma"], *kCover2Pooled) if math.isfinite(p["within_2sigma"]) else NOT_MEASURED)
+    pooled3 = (p["within_3sigma"], _pct(p["within_3sigma"], (kCover3Pooled,)),
+               _between(p["within_3sigma"], kCover3Pooled) if math.isfinite(p["within_3sigma"]) else NOT_MEASURED)
+    body.append(["**all (pooled)**", "—", _pct(p["availability"]), cell(pooled2), cell(pooled3),
+                 f"{fmt(p['rmse_m'], 3)} / {fmt(p['max_m'], 3)} m"])
+    return L + _table(["scenario", "class (why)", f"availability (≥ {100 * kAvailabilityMin:.0f} %)",
+                       f"≤ 2σ ({100 * kCover2Each[0]:.0f}–{100 * kCover2Each[1]:.0f} %; pooled "
+                       f"{100 * kCover2Pooled[0]:.0f}–{100 * kCover2Pooled[1]:.0f} %)",
+                       f"≤ 3σ (≥ {100 * kCover3Each:.0f} %; pooled ≥ {100 * kCover3Pooled:.0f} %)",
+                       "RMSE / max (class limits)"], body)
+
+
+def height_coverage_section(ctx) -> list:
+    """Every scenario and mode: availability, RMSE, max and the σ coverage; the pooled figures per mode."""
+    L = ["## Height: availability, error and σ coverage", "",
+         "Availability = available / meeting the ground: the scans whose downward rays meet the ground "
+         f"(`ground_rays` ≥ {metrics.kMinGroundRays}), and those of them with a valid height (a valid height on "
+         "another scan, a prediction, is not counted there); RMSE and max |error| over all valid scans; "
+         "≤ kσ = share of the valid scans with |error| ≤ k × `height_sigma_m` (— where the mode gives no σ). "
+         "The pooled rows take the scans of all scenarios together.", ""]
+    body = []
+
+    def cells(h):
+        return [f"{h['available_scans']} / {h['ground_scans']}", _pct(h["availability"]), fmt(h["rmse_m"], 3),
+                fmt(h["max_m"], 3), _pct(h["within_2sigma"]), _pct(h["within_3sigma"])]
+
+    for n in ctx.scenarios:
+        for m in ctx.modes:
+            s = ctx.scores.get((n, m))
+            body.append([n, m] + (cells(s.height) if s else ["—"] * 6))
+    for m in ctx.modes:
+        body.append(["**all (pooled)**", m] + cells(pooled_height(ctx, m)))
+    return L + _table(["scenario", "mode", "available / meeting the ground", "availability", "RMSE [m]", "max [m]",
+                       "≤ 2σ", "≤ 3σ"], body)
 
 
 def markdown(ctx, rows) -> str:
@@ -291,6 +509,7 @@ def markdown(ctx, rows) -> str:
     L += ["\"Confirmed ahead\": where the reported gate comes from the gate tracker (every reported gate "
           "has a `tracker_state`), the first scan reporting the right gate while `tracker_state` is confirmed; "
           "with the paper's scorer, which has no confirmation, the first scan reporting the right gate.", ""]
+    L += height_targets_section(ctx, rows)
 
     L += ["## Height above ground (paper Figs. 7 and 8)", "",
           "Error = estimate − true height of the body origin above the ground directly below. "
@@ -314,6 +533,7 @@ def markdown(ctx, rows) -> str:
                  "σ [m]", "RMSE from below [m]", "max from below [m]", "height source"], body)
     for n in ctx.scenarios:
         L += [f"### {n}", ""] + _img(ctx, f"height-{n}", f"height, {n}")
+    L += height_coverage_section(ctx)
 
     L += ["## Pillar boxes vs truth (paper Table 1)", "",
           "For each true pillar (0.1 × 0.1 × 6 m at the scenario's `[gate]` points) the box with the most hits "
@@ -425,10 +645,10 @@ def markdown(ctx, rows) -> str:
 def console(ctx, rows) -> str:
     """The targets as plain text, for the terminal and the ctest log."""
     out = []
-    for issue in (3, 7):
-        out.append(f"issue {issue} targets:")
+    for group in (3, 7, HEIGHT_GROUP):
+        out.append(f"issue {group} targets:" if isinstance(group, int) else f"{group} targets (every scenario):")
         for iss, what, paper, target, per_mode in rows:
-            if iss == issue:
+            if iss == group:
                 cells = "; ".join(f"{m}: {v} [{s}]" for m, (v, s) in per_mode.items())
                 out.append(f"  {what} (target {target}): {cells}")
     for (n, m), s in ctx.scores.items():
@@ -437,6 +657,8 @@ def console(ctx, rows) -> str:
         out.append(f"{n} {m}: valid {100 * h['valid_fraction']:.1f} %, RMSE {fmt(h['rmse_m'], 3)} m, "
                    f"max {fmt(h['max_m'], 3)} m, p95 {fmt(h['p95_m'], 3)} m; gate "
                    + (f"right at {det.distance_m:.1f} m" if det and det.found else "never right"))
+        out.append(f"{n} {m}: height available {_pct(h['availability'])} of {h['ground_scans']} scans meeting "
+                   f"the ground, within 2σ {_pct(h['within_2sigma'])}, within 3σ {_pct(h['within_3sigma'])}")
     return "\n".join(out)
 
 
@@ -463,10 +685,21 @@ def summary(ctx, rows) -> dict:
                        "wrong_before_right": cs.wrong_chosen_before_right,
                        "distance_m": clean(det.distance_m)} for k, cs, det in r] for m, r in modes.items()}
               for n, modes in ctx.sweeps.items()}
+    height_targets = {
+        "mode": HEIGHT_TARGET_MODE,
+        "min_ground_rays": metrics.kMinGroundRays,
+        "classes": {n: {"class": c, "why": why, "rmse_max_limits_m": list(metrics.HEIGHT_LIMITS_M[c])}
+                    for n in ctx.scenarios for c, why in [height_class(ctx, n)]},
+        "scenarios": {n: {k: {"value": clean(v), "status": st} for k, (v, _, st) in
+                          height_checks(ctx, n, HEIGHT_TARGET_MODE).items()} for n in ctx.scenarios},
+        "pooled": {m: {k: clean(v) for k, v in pooled_height(ctx, m).items()} for m in ctx.modes},
+    }
     return {
         "quick": ctx.quick, "modes": list(ctx.modes), "scenarios": list(ctx.scenarios), "runs": runs,
         "sweeps": sweeps, "speed": ctx.speed, "errors": ctx.errors, "warnings": ctx.warnings,
-        "targets": [{"issue": i, "what": w, "target": t, "modes": {m: {"value": v, "status": s}
-                                                                    for m, (v, s) in pm.items()}}
+        # "issue": the issue whose target it is (3, 7), None for the height targets; "group": 3, 7 or "height".
+        "targets": [{"issue": i if isinstance(i, int) else None, "group": i, "what": w, "target": t,
+                     "modes": {m: {"value": v, "status": s} for m, (v, s) in pm.items()}}
                     for i, w, _, t, pm in rows],
+        "height_targets": height_targets,
     }
