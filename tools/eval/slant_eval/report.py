@@ -287,30 +287,42 @@ def targets(ctx) -> list:
 
     names = list(ctx.scenarios)
 
-    def every(key, describe):
-        """A per-scenario target over every scenario: PASS when each measured one passes."""
+    def every(key, describe, members=names):
+        """A per-scenario target over the members: PASS when each measured one passes."""
         def measure(m):
-            checks = {n: height_checks(ctx, n, m)[key] for n in names}
+            if not members:
+                return ("no scenario of this class", NOT_MEASURED)
+            checks = {n: height_checks(ctx, n, m)[key] for n in members}
             measured = {n: c for n, c in checks.items() if c[2] != NOT_MEASURED}
             if not measured:
                 return ("—", NOT_MEASURED)
             failed = [n for n, c in measured.items() if c[2] == FAIL]
-            text = describe(measured)
-            text += f"; failing: {', '.join(failed)}" if failed else (f"; all {len(measured)} pass" if len(measured) > 1 else "; passes")
-            missing = [n for n in names if n not in measured]
+            text = describe(measured, m)
+            if failed:
+                text += f"; failing: {', '.join(failed)}"
+            else:
+                text += f"; all {len(measured)} pass" if len(measured) > 1 else "; passes"
+            missing = [n for n in members if n not in measured]
             if missing:
                 text += f"; not measured: {', '.join(missing)}"
             return (text, FAIL if failed else PASS)
         return measure
 
-    def lowest(measured):
+    def lowest(measured, _m):
         n = min(measured, key=lambda k: measured[k][0])
         return f"lowest {measured[n][1]} ({n})"
 
-    def extremes(measured):
+    def extremes(measured, _m):
         lo = min(measured, key=lambda k: measured[k][0])
         hi = max(measured, key=lambda k: measured[k][0])
         return f"{measured[lo][1]} ({lo}) to {measured[hi][1]} ({hi})"
+
+    def worst_errors(measured, m):
+        def worst(key):
+            vals = {n: ctx.scores[(n, m)].height[key] for n in measured}
+            n = max(vals, key=lambda k: vals[k] if math.isfinite(vals[k]) else math.inf)
+            return f"{fmt(vals[n], 3)} m ({n})"
+        return f"worst RMSE {worst('rmse_m')}, worst max {worst('max_m')}"
 
     def pooled(key, lo, hi=math.inf):
         def measure(m):
@@ -324,24 +336,6 @@ def targets(ctx) -> list:
             return (text, _between(v, lo, hi))
         return measure
 
-    def accuracy(cls):
-        members = [n for n in names if height_class(ctx, n)[0] == cls]
-        rmse_lim, max_lim = metrics.HEIGHT_LIMITS_M[cls]
-
-        def measure(m):
-            if not members:
-                return ("no scenario of this class", NOT_MEASURED)
-            runs = {n: ctx.scores[(n, m)].height for n in members if (n, m) in ctx.scores}
-            if not runs:
-                return ("—", NOT_MEASURED)
-            failed = [n for n in members if height_checks(ctx, n, m)["accuracy"][2] != PASS]
-            rmse_n = max(runs, key=lambda n: runs[n]["rmse_m"] if math.isfinite(runs[n]["rmse_m"]) else math.inf)
-            max_n = max(runs, key=lambda n: runs[n]["max_m"] if math.isfinite(runs[n]["max_m"]) else math.inf)
-            text = (f"worst RMSE {fmt(runs[rmse_n]['rmse_m'], 3)} m ({rmse_n}), "
-                    f"worst max {fmt(runs[max_n]['max_m'], 3)} m ({max_n})")
-            text += f"; failing: {', '.join(failed)}" if failed else (f"; all {len(members)} pass" if len(members) > 1 else "; passes")
-            return (text, FAIL if failed else PASS)
-        return cls, members, f"≤ {rmse_lim:.2f} m, max ≤ {max_lim:.2f} m", measure
 
     row(HEIGHT_GROUP, "height availability: valid heights / scans whose downward rays meet the ground "
         f"(≥ {metrics.kMinGroundRays} ground returns), every scenario", "—",
@@ -350,14 +344,15 @@ def targets(ctx) -> list:
         f"{100 * kCover2Pooled[0]:.0f}–{100 * kCover2Pooled[1]:.0f} %", pooled("within_2sigma", *kCover2Pooled))
     row(HEIGHT_GROUP, "height within 2σ of the truth, each scenario", "—",
         f"{100 * kCover2Each[0]:.0f}–{100 * kCover2Each[1]:.0f} % in each", every("within_2sigma", extremes))
-    row(HEIGHT_GROUP, "height within 3σ of the truth, pooled over all scenarios", "—", f"≥ {100 * kCover3Pooled:.0f} %",
-        pooled("within_3sigma", kCover3Pooled))
+    row(HEIGHT_GROUP, "height within 3σ of the truth, pooled over all scenarios", "—",
+        f"≥ {100 * kCover3Pooled:.0f} %", pooled("within_3sigma", kCover3Pooled))
     row(HEIGHT_GROUP, "height within 3σ of the truth, each scenario", "—", f"≥ {100 * kCover3Each:.0f} % in each",
         every("within_3sigma", lowest))
-    for cls in (metrics.FLAT, metrics.SLOPES, metrics.HEAVY_NOISE):
-        _, members, target, measure = accuracy(cls)
+    for cls, (rmse_lim, max_lim) in metrics.HEIGHT_LIMITS_M.items():
+        members = [n for n in names if height_class(ctx, n)[0] == cls]
         row(HEIGHT_GROUP, f"height RMSE and max error, class {cls}: "
-            + (", ".join(members) if members else "no scenario"), "—", target, measure)
+            + (", ".join(members) if members else "no scenario"), "—",
+            f"≤ {rmse_lim:.2f} m, max ≤ {max_lim:.2f} m", every("accuracy", worst_errors, members))
     return rows
 
 
