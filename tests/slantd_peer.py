@@ -375,8 +375,8 @@ def distance_checks(out, t0, t1, truth, label, cos_tilt=lambda t: 1.0):
     check(m0.min_distance == 10 and m0.max_distance == 624,
           f"{label}: range 10..624 cm (30 m * sin 12 deg), got {m0.min_distance}..{m0.max_distance}")
     covs = sorted({m.covariance for _, m in ds})
-    check(all(1 <= c <= 100 for c in covs), f"{label}: covariance from the estimate's sigma, "
-          f"within 1..100 cm^2 (valid heights have sigma <= 0.10 m): {covs}")
+    check(all(1 <= c <= 254 for c in covs), f"{label}: covariance from the estimate's sigma, "
+          f"within 1..254 cm^2 (255 = unknown; 254 = sigma of 0.16 m or more): {covs}")
     qualities = sorted({m.signal_quality for _, m in ds})
     check(all(1 <= q <= 100 for q in qualities), f"{label}: signal quality from the estimate's "
           f"sigma, within 1..100 % (0 = unknown, 1 = invalid to an autopilot): {qualities}")

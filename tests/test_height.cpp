@@ -105,7 +105,7 @@ TEST_CASE("validity goes false with no ground rays and comes back") {
   CHECK(back.height_m == Approx(3.0).margin(0.005));
 }
 
-TEST_CASE("terrain method: hovering where it never flew, the ground below is not seen") {
+TEST_CASE("terrain method: hovering where it never flew, a height with the slope's uncertainty") {
   Mount mount;
   mount.kappa_rad = 12.0 * kDegToRad;
   PipelineConfig config;
@@ -118,10 +118,14 @@ TEST_CASE("terrain method: hovering where it never flew, the ground below is not
   test::fill_nav(nav, hover, 0, 50 * kScanPeriodNs);
   HeightEstimate h;
   for (int i = 0; i < 40; ++i) h = pipeline.process(world.scan_from(hover, mount, i * kScanPeriodNs), nav).height;
-  // One scan line 14 m ahead says nothing about a slope between there and below.
-  CHECK_FALSE(h.valid());
-  CHECK(h.status == HeightStatus::kGroundNotSeen);
-  CHECK(std::string(to_string(h.status)) == "ground below not seen");
+  // One scan line 14.1 m ahead says nothing about a slope between there and
+  // below: the height is the scan's, with the 3 deg slope prior over 14.1 m
+  // (0.74 m) and the unseen-ground 0.15 m in its sigma.
+  REQUIRE(h.valid());
+  CHECK(h.source == HeightSource::kScan);
+  CHECK(h.height_m == Approx(3.0).margin(0.01));
+  const double prior = 3.0 / std::tan(12.0 * kDegToRad) * std::tan(3.0 * kDegToRad);
+  CHECK(h.sigma_m == Approx(std::hypot(prior, 0.15)).epsilon(0.05));
 }
 
 TEST_CASE("no navigation and a steep attitude are named as the reason") {

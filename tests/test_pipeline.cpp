@@ -46,17 +46,25 @@ TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
   double passed_at = 2e9;
   int obstacle_points = 0;
   int misclassified_ground = 0;
+  double last_sigma = 10.0;
   fly(f, 260, [&](const ScanResult& r, const Pose& pose, const Pipeline&) {
     // A height once the filter is sure enough: from the ground ahead with the
     // ground's rise, then from the ground below once the aircraft is above it
     // (the scan line starts 14.1 m ahead: 113 scans at 5 m/s).
-    if (r.height.valid()) {
-      CHECK(r.height.height_m == Approx(3.0).margin(0.01));
-      CHECK(r.height.sigma_m < 0.1);
-    } else {
-      CHECK(r.height.status == HeightStatus::kGroundNotSeen);
-      CHECK(r.scan_index < 113);
+    // A height in every scan. Until the aircraft is above ground it has seen
+    // (the scan line starts 14.1 m ahead: 113 scans at 5 m/s) it is the scan's,
+    // carried to below, with a sigma that shrinks as the ground seen grows
+    // toward the unseen-ground 0.15 m; then the ground model's, with the
+    // pitch-bias floor (14.1 m x tan 0.1 deg = 0.025 m) and the cells' own.
+    REQUIRE(r.height.valid());
+    CHECK(r.height.height_m == Approx(3.0).margin(0.01));
+    if (r.scan_index < 100) CHECK(r.height.source == HeightSource::kScan);
+    if (r.scan_index > 30 && r.scan_index < 100 && r.scan_index % 10 == 0) {
+      CHECK(r.height.sigma_m < last_sigma);
+      last_sigma = r.height.sigma_m;
     }
+    if (r.scan_index > 60 && r.scan_index < 100) CHECK(r.height.sigma_m < 0.19);
+    if (r.scan_index > 120) CHECK(r.height.sigma_m == Approx(0.033).margin(0.005));
     if (r.scan_index > 120) CHECK(r.height.source == HeightSource::kTerrain);
     for (int i = 0; i < r.n_points; ++i) {
       const ClassifiedPoint& p = r.points[static_cast<std::size_t>(i)];

@@ -80,7 +80,10 @@ class Replay(unittest.TestCase):
             self.assertAlmostEqual(float(r["t_s"]), float(truth[r["scan"]]["t_s"]), places=5)
             if r["height_valid"] == "1":
                 valid += 1
-                self.assertLess(abs(float(r["height_m"]) - float(truth[r["scan"]]["hag_m"])), 0.15)
+                # Within 0.15 m, or within 3 sigma where the height is less sure
+                # (the first seconds, before the aircraft is above ground it has seen).
+                error = abs(float(r["height_m"]) - float(truth[r["scan"]]["hag_m"]))
+                self.assertLess(error, max(0.15, 3.0 * float(r["height_sigma_m"])))
             else:
                 self.assertEqual(r["height_m"], "")
             if r["gate_found"] == "1":
@@ -89,7 +92,7 @@ class Replay(unittest.TestCase):
                 self.assertLess(abs(float(r["gate_width_m"]) - 6.0), 0.3)
             else:
                 self.assertEqual(r["gate_n"], "")
-        self.assertGreater(valid, len(rows) * 0.75)
+        self.assertGreater(valid, len(rows) * 0.99)
         self.assertTrue(any(r["gate_found"] == "1" for r in rows))
 
     def test_final_json(self):

@@ -119,14 +119,47 @@ TEST_CASE("after a gap without measurements the filter starts again") {
   f.update(25'000'000, 0.0, 0.0, true, 3.0, 0.05);
   const FilteredHeight& held = f.update(100'000'000, 0.0, 0.0, false, 0.0, 0.0);
   CHECK(held.valid);  // a short gap: the prediction
-  const FilteredHeight& gone = f.update(2'000'000'000, 0.0, 0.0, false, 0.0, 0.0);
+  const FilteredHeight& gone = f.update(2'100'000'000, 0.0, 0.0, false, 0.0, 0.0);  // beyond max_gap_s 2 s
   CHECK_FALSE(gone.valid);
-  const FilteredHeight& again = f.update(2'025'000'000, 0.0, 0.0, true, 5.0, 0.05);
+  const FilteredHeight& again = f.update(2'125'000'000, 0.0, 0.0, true, 5.0, 0.05);
   CHECK(again.reset);
   CHECK(again.height_m == Approx(5.0));
 }
 
 TEST_CASE("a first measurement too uncertain is not given as a height") {
   HeightFilter f;
-  CHECK_FALSE(f.update(0, 0.0, 0.0, true, 3.0, 0.3).valid);  // sigma 0.3 > max 0.1
+  CHECK(f.update(0, 0.0, 0.0, true, 3.0, 0.3).valid);  // sigma 0.3 m: still a height
+  HeightFilter g;
+  CHECK_FALSE(g.update(0, 0.0, 0.0, true, 3.0, 2.5).valid);  // sigma 2.5 m > max 2 m
+}
+
+TEST_CASE("a common error is not averaged away, and fades as measurements without it take over") {
+  HeightFilter f;
+  std::int64_t t = 0;
+  FilteredHeight h;
+  for (int i = 0; i < 400; ++i, t += 25'000'000) h = f.update(t, 0.0, 0.0, true, 3.0, 0.1, 0.3);
+  CHECK(h.sigma_m >= 0.3);  // 400 scans with the same 0.3 m slope error: still 0.3 m
+  CHECK(h.sigma_m < 0.32);
+  for (int i = 0; i < 400; ++i, t += 25'000'000) h = f.update(t, 0.0, 0.0, true, 3.0, 0.1, 0.0);
+  CHECK(h.sigma_m < 0.06);  // ten seconds of measurements without it
+}
+
+TEST_CASE("a gated-out measurement puts the estimate in doubt by half its disagreement") {
+  HeightFilter f;
+  std::int64_t t = 0;
+  for (int i = 0; i < 40; ++i, t += 25'000'000) f.update(t, 0.0, 0.0, true, 3.0, 0.02);
+  const FilteredHeight& h = f.update(t, 0.0, 0.0, true, 4.0, 0.02);
+  CHECK(h.glitch);
+  CHECK(h.height_m == Approx(3.0).margin(0.01));
+  CHECK(h.sigma_m == Approx(0.5).margin(0.01));
+}
+
+TEST_CASE("noise estimate: the white error of a stream, robust to a step") {
+  NoiseEstimate n(0.15);
+  CHECK(n.variance() == Approx(0.0225));
+  // Alternating +-0.1 m every four samples apart is a difference of 0.2 m: variance 0.02.
+  for (int i = 0; i < 400; ++i) n.add(((i / 4) % 2 == 0) ? 0.1 : -0.1);
+  CHECK(std::sqrt(n.variance()) == Approx(std::sqrt(0.02)).epsilon(0.02));
+  for (int i = 0; i < 4; ++i) n.add(10.0);  // a 10 m step counts as 4 sigma once
+  CHECK(std::sqrt(n.variance()) < 0.25);
 }
