@@ -45,7 +45,7 @@ demo: build
 clean:
 	rm -rf $(BUILD)
 
-# --- embedded: cross builds under qemu, benchmarks, fuzzing, sanitizers (issue 6)
+# --- embedded: cross builds under qemu, benchmarks, fuzzing, sanitizers
 CROSS_PACKAGES := g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user qemu-user-binfmt \
   zlib1g-dev:arm64 libtomlplusplus-dev:arm64 libc6:arm64 libstdc++6:arm64 \
   zlib1g-dev:armhf libtomlplusplus-dev:armhf libc6:armhf libstdc++6:armhf

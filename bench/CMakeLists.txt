@@ -15,7 +15,7 @@ add_executable(slant-bench-callgrind callgrind_main.cpp)
 target_link_libraries(slant-bench-callgrind PRIVATE slant_bench_flight slant::onboard)
 slant_warnings(slant-bench-callgrind)
 
-# --- PCL baseline (issue 6): slant-bench-pcl, built only when PCL is found -----
+# --- PCL baseline: slant-bench-pcl, built only when PCL is found -----
 # Plane RANSAC + Euclidean clusters over the same points as Pipeline::process(),
 # timed side by side (bench/pcl/). Debian: libpcl-dev. PCL's imported targets
 # carry its include directories as SYSTEM, so its headers' warnings stay out of

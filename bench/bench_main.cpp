@@ -3,7 +3,7 @@
 //   slant-bench [--flight-minutes=30] [Google Benchmark flags]
 // Per-scan times are taken one scan at a time (steady_clock around the call)
 // and reported as counters: median_us, p99_us, max_us. `make bench` runs it and
-// bench/report.py prints the table against the targets of issue 6.
+// bench/report.py prints the table against the performance targets.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>

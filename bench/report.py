@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Prints the benchmark table against the targets of issue 6.
+"""Prints the benchmark table against the performance targets.
 
     bench/report.py BUILD_DIR/bench/results.json BUILD_DIR/bench/callgrind.txt [PCL_JSON]
 

@@ -47,7 +47,7 @@ slant_test(test_driver LIBS slant::emulator Threads::Threads)
 add_test(NAME test_emulator:hokuyolx_client_reads_right_values
   COMMAND ${SLANT_PYTHON} ${PROJECT_SOURCE_DIR}/tools/emulator/hokuyolx_check.py
           $<TARGET_FILE:slant-emulator> ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml)
-# slant-scan against slant-emulator: 20 scans, front ranges as sent (issue 4 "done when").
+# slant-scan against slant-emulator: 20 scans, front ranges as sent.
 add_test(NAME slant-scan:pty_20_scans_match_emulator
   COMMAND sh ${PROJECT_SOURCE_DIR}/tools/emulator/check_slant_scan.sh $<TARGET_FILE:slant-emulator>
           $<TARGET_FILE:slant-scan> ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml pty)

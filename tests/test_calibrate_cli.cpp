@@ -194,7 +194,7 @@ TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): "
   }
 }
 
-TEST_CASE("slant-calibrate: issue 7 row: calibration-flat (kappa 13.5) with the eval's "
+TEST_CASE("slant-calibrate: calibration-flat (kappa 13.5) with the eval's "
           "wrong mount (12.0 / 1.0)") {
   const std::string slog = record("scenarios/calibration-flat.toml", "issue7");
   const std::string config = kSource + "tools/eval/calibration-wrong-mount.toml";

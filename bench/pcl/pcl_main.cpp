@@ -1,5 +1,5 @@
 // slant-bench-pcl: our per-scan pipeline against a PCL baseline doing the same
-// job on the same points, side by side in one run (issue 6).
+// job on the same points, side by side in one run.
 //   slant-bench-pcl [--json FILE]
 // The flight is scenarios/imav2010-clutter.toml (bench::clutter_scenario()).
 // For every scan, in flight order:
@@ -369,7 +369,7 @@ int main(int argc, char** argv) {
   const slant::sim::World world(scenario);
   const std::vector<Truth> objects = object_truths(scenario, config.pipeline.ground.lift_m);
 
-  // The baseline of issue 6 over the g_rt window; and the same with a 0.3 m
+  // The baseline over the g_rt window; and the same with a 0.3 m
   // threshold (about 2 sigma of how far a scan's ground lies off the window's
   // plane under the scenario's attitude noise), to show what a looser fit buys
   // and costs. One scan alone cannot be used: all its returns lie in the

@@ -1,4 +1,4 @@
-# slant::calibrate — mount self-calibration over flat ground (issue 7): ground
+# slant::calibrate — mount self-calibration over flat ground: ground
 # candidates from a recording, the estimator, the report; slant-calibrate.
 add_library(slant_calibrate
   src/mount_estimator.cpp

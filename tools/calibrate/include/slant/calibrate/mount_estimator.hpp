@@ -1,5 +1,5 @@
 #pragma once
-// Mount self-calibration over flat ground (issue 7).
+// Mount self-calibration over flat ground.
 //
 // Every ground return, carried into NED with a mount m,
 //   p_ned(m) = p_body + R_ned_body (lever_arm + range * d_b(step; kappa, roll)),
