@@ -219,6 +219,7 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.number("unseen_ground_sigma_m", p.unseen_ground_sigma_m, 0.0, 10.0);
     s.number("level_run_min_m", p.level_run_min_m, 0.1, 100.0);
     s.number("attitude_bias_sigma_deg", p.attitude_bias_sigma_deg, 0.0, 10.0);
+    s.number("range_sigma_m", p.range_sigma_m, 0.0, 1.0);
     s.number("filter_terrain_sigma", p.height_filter.terrain_sigma, 0.0, 100.0);
     s.number("filter_velocity_sigma_mps", p.height_filter.velocity_sigma_mps, 0.0, 100.0);
     s.number("filter_gate_sigmas", p.height_filter.gate_sigmas, 0.5, 100.0);
@@ -384,6 +385,7 @@ std::string to_toml(const Config& c) {
     << "unseen_ground_sigma_m = " << p.unseen_ground_sigma_m << "\n"
     << "level_run_min_m = " << p.level_run_min_m << "\n"
     << "attitude_bias_sigma_deg = " << p.attitude_bias_sigma_deg << "\n"
+    << "range_sigma_m = " << p.range_sigma_m << "\n"
     << "filter_terrain_sigma = " << p.height_filter.terrain_sigma << "\n"
     << "filter_velocity_sigma_mps = " << p.height_filter.velocity_sigma_mps << "\n"
     << "filter_gate_sigmas = " << p.height_filter.gate_sigmas << "\n"

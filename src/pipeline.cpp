@@ -234,13 +234,16 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   if (below.ok) {
     has = true;
     z = below.ground_d - r.pose.p_ned.z();
-    // Successive queries share most of their cells, so they are not independent
-    // measurements: weigh them as one per fresh patch of ground (at least one
-    // per query radius of travel), or the filter would claim too much.
-    const double speed = std::max(r.pose.v_ned.head<2>().norm(), 0.1);
-    const double scans_per_patch = std::clamp(config_.terrain.query_radius_m / speed / 0.025, 1.0, 40.0);
-    sigma = std::max(below.sigma_m, 0.01) * std::sqrt(scans_per_patch);
-    common = below.sigma_m;  // the next queries read mostly the same cells
+    // Successive queries share most of their cells: their errors are common,
+    // not averaged by the filter. A cell holds points of several scan lines,
+    // each with its own attitude error (the learnt line noise), and the plane
+    // through the cells has its own misfit.
+    const double line_var = scan_noise_.variance();
+    sigma = 0.01;
+    common = std::sqrt(below.sigma_m * below.sigma_m + line_var / std::max(1, below.scans));
+    // No data right below, only around it: the plane is carried over a shadow
+    // (behind a step, into a ditch), where the ground may lie anywhere lower.
+    if (below.gap_m > config_.terrain.cell_m) common = std::hypot(common, config_.unseen_ground_sigma_m);
     ground_rate = below.slope_n * r.pose.v_ned.x() + below.slope_e * r.pose.v_ned.y();
     source = HeightSource::kTerrain;
   } else if (paper.valid() && r.plane.valid) {
@@ -251,7 +254,7 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     // next scans too: the filter does not average it away.
     const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), ahead_ne = r.plane.point_ned.head<2>();
     const double prior = (below_ne - ahead_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
-    const TerrainRise rise = terrain_.rise_between(below_ne, ahead_ne);
+    const TerrainRise rise = terrain_.rise_between(below_ne, ahead_ne, std::sqrt(scan_noise_.variance()));
     double delta = 0.0;
     common = prior;
     if (rise.ok && prior > 0.0) {
@@ -275,7 +278,8 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     e.height_m = f.height_m;
     const double bias_m = std::max(f.height_m, 0.0) / std::max(std::tan(config_.mount.kappa_rad), 0.02) *
                           std::tan(config_.attitude_bias_sigma_deg * kDegToRad);
-    e.sigma_m = std::hypot(f.sigma_m, bias_m);
+    e.sigma_m = std::sqrt(f.sigma_m * f.sigma_m + bias_m * bias_m +
+                          config_.range_sigma_m * config_.range_sigma_m);
   } else {
     e.status = paper.valid() ? HeightStatus::kGroundNotSeen : paper.status;
     e.source = HeightSource::kNone;

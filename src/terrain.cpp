@@ -79,7 +79,12 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
   Eigen::Vector3d atb = Eigen::Vector3d::Zero();
   double wsum = 0.0, var_within = 0.0;
+  std::int64_t scan_lo = INT64_MAX, scan_hi = INT64_MIN;
+  double nearest_sq = r * r;
   for_each_cell(centre, r, 1, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+    scan_lo = std::min(scan_lo, c.first_scan);
+    scan_hi = std::max(scan_hi, c.last_scan);
+    nearest_sq = std::min(nearest_sq, pos.squaredNorm());
     const double m = c.sum / c.count;
     const Eigen::Vector3d a(1.0, pos.x(), pos.y());
     ata += w * a * a.transpose();
@@ -108,10 +113,14 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   q.slope_n = x(1);
   q.slope_e = x(2);
   q.sigma_m = std::sqrt(cell_var / std::max(1.0, q.cells / 3.0));
+  // Lines closer than 0.1 m (a hover, a slow pass) add no independent error.
+  q.scans = static_cast<int>(std::min<double>(static_cast<double>(scan_hi - scan_lo + 1), 2.0 * r / 0.1));
+  q.gap_m = std::sqrt(nearest_sq);
   return q;
 }
 
-TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead) const {
+TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead,
+                                      double line_sigma_m) const {
   // A plane over a 20 m radius is fixed as well by every second cell each way,
   // at a quarter of the cost.
   constexpr int kRiseStride = 2;
@@ -150,11 +159,10 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   if (ldlt.info() != Eigen::Success || std::abs(ldlt.vectorD().minCoeff()) <= 1e-9 * wsum) return rise;
   const Eigen::Vector3d x = ldlt.solve(atb);
   const double s_mean = s_sum / wsum;
-  double res = 0.0, var_s = 0.0, scans_per_cell = 0.0;
-  for_each_cell(ahead, r, kRiseStride, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
+  double res = 0.0, var_s = 0.0;
+  for_each_cell(ahead, r, kRiseStride, [&](const Cell&, const Eigen::Vector2d& pos, double mean, double w) {
     const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
     res += w * d * d;
-    scans_per_cell += w * static_cast<double>(c.last_scan - c.first_scan + 1);
     const double s = pos.dot(u) - s_mean;
     var_s += w * s * s;
   });
@@ -166,12 +174,11 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   rise.scans = static_cast<int>(std::min<double>(static_cast<double>(scan_hi - scan_lo + 1),
                                                  std::max(1.0, extent_m / kLineSpacing_m)));
   if (var_s <= 0.0 || extent_m < kMinBaseline_m) return rise;
-  // Slope along the way from N scans spread var_s: var(slope) = s^2 / (N var_s),
-  // s the error of one scan: a cell mean averages the scans that crossed it.
-  const double floor = dist * std::tan(config_.attitude_sigma_deg * 3.14159265358979323846 / 180.0);
-  const double s2 = std::max(res / wsum * (scans_per_cell / wsum), floor * floor);
+  // Slope along the way from N lines spread var_s: var(slope) = s^2 / (N var_s);
+  // and the ground below departs from the plane as much as the cells do.
+  const double slope_var = line_sigma_m * line_sigma_m / (rise.scans * var_s);
   rise.delta_d = x(1) * way.x() + x(2) * way.y();
-  rise.sigma_m = dist * std::sqrt(s2 / (rise.scans * var_s));
+  rise.sigma_m = std::sqrt(dist * dist * slope_var + res / wsum);
   rise.ok = std::isfinite(rise.sigma_m);
   return rise;
 }

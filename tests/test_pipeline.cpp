@@ -54,8 +54,9 @@ TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
     // A height in every scan. Until the aircraft is above ground it has seen
     // (the scan line starts 14.1 m ahead: 113 scans at 5 m/s) it is the scan's,
     // carried to below, with a sigma that shrinks as the ground seen grows
-    // toward the unseen-ground 0.15 m; then the ground model's, with the
-    // pitch-bias floor (14.1 m x tan 0.1 deg = 0.025 m) and the cells' own.
+    // toward the unseen-ground 0.10 m; then the ground model's, above the
+    // floors of a pitch bias (14.1 m x tan 0.05 deg = 0.012 m) and the
+    // scanner's range error (0.01 m): noise-free, little more than them.
     REQUIRE(r.height.valid());
     CHECK(r.height.height_m == Approx(3.0).margin(0.01));
     if (r.scan_index < 100) CHECK(r.height.source == HeightSource::kScan);
@@ -64,7 +65,10 @@ TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
       last_sigma = r.height.sigma_m;
     }
     if (r.scan_index > 60 && r.scan_index < 100) CHECK(r.height.sigma_m < 0.19);
-    if (r.scan_index > 120) CHECK(r.height.sigma_m == Approx(0.033).margin(0.005));
+    if (r.scan_index > 120) {
+      CHECK(r.height.sigma_m >= std::hypot(14.11 * std::tan(0.05 * kDegToRad), 0.01));
+      CHECK(r.height.sigma_m < 0.025);
+    }
     if (r.scan_index > 120) CHECK(r.height.source == HeightSource::kTerrain);
     for (int i = 0; i < r.n_points; ++i) {
       const ClassifiedPoint& p = r.points[static_cast<std::size_t>(i)];

@@ -57,7 +57,7 @@ struct PipelineConfig {
   double slope_prior_deg = 3.0;
   // The ground below, where it was never seen, may differ from the plane of the
   // ground around it (a ditch, a step) by about this.
-  double unseen_ground_sigma_m = 0.15;
+  double unseen_ground_sigma_m = 0.10;
   // Returns above the regression plane still count as ground for the height
   // (the top of a platform, a step up) where they form a level run at least
   // this long along the scan line: wider than any post, pillar or bump.
@@ -66,7 +66,10 @@ struct PipelineConfig {
   // same angle; seen at h / tan(kappa) ahead, it is a height error no averaging
   // removes and, at constant height, no data reveals. Its expected size, after
   // levelling and calibration (slant-calibrate), goes into every claimed sigma.
-  double attitude_bias_sigma_deg = 0.1;
+  double attitude_bias_sigma_deg = 0.05;
+  // The scanner's own systematic range error (UTM-30LX: +-30 mm from 0.1 to
+  // 10 m, by target colour and incidence), common to every ray: a floor.
+  double range_sigma_m = 0.01;
   GateMethod gate_method = GateMethod::kTracker;
   GateTrackerConfig gate_tracker;
 };

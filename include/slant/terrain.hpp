@@ -22,10 +22,6 @@ struct TerrainConfig {
   // ground ahead) is corrected by the rise of the ground between there and
   // below, from the plane through the ground seen within this radius.
   double rise_radius_m = 20.0;
-  // Attitude error of the navigation: an error common to one scan's points
-  // that grows with their distance, the floor of the residual spread (the
-  // independent data of that plane are scans, not points).
-  double attitude_sigma_deg = 0.5;
 };
 
 // How much the ground below lies lower (d larger) than the ground ahead.
@@ -43,6 +39,8 @@ struct TerrainQuery {
   double slope_n = 0.0;   // d(ground_d)/dn of the local plane (down per metre north)
   double slope_e = 0.0;   // d(ground_d)/de
   int cells = 0;          // cells used
+  int scans = 0;          // scan lines behind it (as far as they lie apart)
+  double gap_m = 0.0;     // from the query point to the nearest cell with data (a shadow behind a step)
 };
 
 class TerrainGrid {
@@ -57,7 +55,11 @@ class TerrainGrid {
   TerrainQuery ground_below(double n, double e) const;
   // The rise from the ground ahead to the ground below, with its uncertainty
   // (large while few scans span the way: a single scan line fits any slope).
-  TerrainRise rise_between(const Eigen::Vector2d& below_ne, const Eigen::Vector2d& ahead_ne) const;
+  // line_sigma_m: the error common to one scan's points (attitude noise seen
+  // at the scan line's distance), the independent data of the slope being
+  // scan lines at different places along the way, not points.
+  TerrainRise rise_between(const Eigen::Vector2d& below_ne, const Eigen::Vector2d& ahead_ne,
+                           double line_sigma_m) const;
   void clear();
 
  private:
