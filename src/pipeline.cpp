@@ -227,7 +227,8 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   // error of a per-scan median is learnt from.
   if (paper.valid()) scan_noise_.add(paper.scan_median_m + r.pose.p_ned.z());
   // The ground below, from the model; else this scan's median, carried to below.
-  const TerrainQuery below = terrain_.ground_below(r.pose.p_ned.x(), r.pose.p_ned.y());
+  const double line_sigma = std::sqrt(scan_noise_.variance());
+  const TerrainQuery below = terrain_.ground_below(r.pose.p_ned.x(), r.pose.p_ned.y(), line_sigma);
   bool has = false;
   double z = 0.0, sigma = 0.0, common = 0.0, ground_rate = 0.0;
   HeightSource source = HeightSource::kPredicted;
@@ -235,12 +236,12 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     has = true;
     z = below.ground_d - r.pose.p_ned.z();
     // Successive queries share most of their cells: their errors are common,
-    // not averaged by the filter. A cell holds points of several scan lines,
-    // each with its own attitude error (the learnt line noise), and the plane
-    // through the cells has its own misfit.
+    // not averaged by the filter. The cells hold the points of the scan lines
+    // that crossed them, each line with its own attitude error (the learnt
+    // line noise), and the ground departs from the plane through them.
     const double line_var = scan_noise_.variance();
     sigma = 0.01;
-    common = std::sqrt(below.sigma_m * below.sigma_m + line_var / std::max(1, below.scans));
+    common = std::sqrt(line_var / std::max(1, below.scans) + below.misfit_m * below.misfit_m);
     // No data right below, only around it: the plane is carried over a shadow
     // (behind a step, into a ditch), where the ground may lie anywhere lower.
     if (below.gap_m > config_.terrain.cell_m) common = std::hypot(common, config_.unseen_ground_sigma_m);
@@ -254,7 +255,7 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     // next scans too: the filter does not average it away.
     const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), ahead_ne = r.plane.point_ned.head<2>();
     const double prior = (below_ne - ahead_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
-    const TerrainRise rise = terrain_.rise_between(below_ne, ahead_ne, std::sqrt(scan_noise_.variance()));
+    const TerrainRise rise = terrain_.rise_between(below_ne, ahead_ne, line_sigma);
     double delta = 0.0;
     common = prior;
     if (rise.ok && prior > 0.0) {

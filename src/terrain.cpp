@@ -71,7 +71,7 @@ void TerrainGrid::for_each_cell(const Eigen::Vector2d& centre, double r, int str
   }
 }
 
-TerrainQuery TerrainGrid::ground_below(double n, double e) const {
+TerrainQuery TerrainGrid::ground_below(double n, double e, double line_sigma_m) const {
   TerrainQuery q;
   const Eigen::Vector2d centre(n, e);
   const double r = config_.query_radius_m;
@@ -81,10 +81,13 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   double wsum = 0.0, var_within = 0.0;
   std::int64_t scan_lo = INT64_MAX, scan_hi = INT64_MIN;
   double nearest_sq = r * r;
+  double cell_noise = 0.0;  // expected variance of a cell mean from the lines' errors (weighted sum)
   for_each_cell(centre, r, 1, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
     scan_lo = std::min(scan_lo, c.first_scan);
     scan_hi = std::max(scan_hi, c.last_scan);
     nearest_sq = std::min(nearest_sq, pos.squaredNorm());
+    const double lines = static_cast<double>(std::min<std::int64_t>(c.last_scan - c.first_scan + 1, 16));
+    cell_noise += w * line_sigma_m * line_sigma_m / lines;
     const double m = c.sum / c.count;
     const Eigen::Vector3d a(1.0, pos.x(), pos.y());
     ata += w * a * a.transpose();
@@ -112,7 +115,12 @@ TerrainQuery TerrainGrid::ground_below(double n, double e) const {
   q.ground_d = x(0);
   q.slope_n = x(1);
   q.slope_e = x(2);
-  q.sigma_m = std::sqrt(cell_var / std::max(1.0, q.cells / 3.0));
+  // Residuals beyond the cells' own noise are the ground departing from a
+  // plane (a step's edge within the radius, bumps): not averaged down.
+  const double noise_var = line_sigma_m > 0.0 ? cell_noise / wsum : var_within / wsum / 16.0;
+  const double misfit_var = std::max(0.0, res / wsum - noise_var);
+  q.sigma_m = std::sqrt(cell_var / std::max(1.0, q.cells / 3.0) + misfit_var);
+  q.misfit_m = std::sqrt(misfit_var);
   // Lines closer than 0.1 m (a hover, a slow pass) add no independent error.
   q.scans = static_cast<int>(std::min<double>(static_cast<double>(scan_hi - scan_lo + 1), 2.0 * r / 0.1));
   q.gap_m = std::sqrt(nearest_sq);
@@ -159,10 +167,12 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
   if (ldlt.info() != Eigen::Success || std::abs(ldlt.vectorD().minCoeff()) <= 1e-9 * wsum) return rise;
   const Eigen::Vector3d x = ldlt.solve(atb);
   const double s_mean = s_sum / wsum;
-  double res = 0.0, var_s = 0.0;
-  for_each_cell(ahead, r, kRiseStride, [&](const Cell&, const Eigen::Vector2d& pos, double mean, double w) {
+  double res = 0.0, var_s = 0.0, cell_noise = 0.0;
+  for_each_cell(ahead, r, kRiseStride, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
     const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
     res += w * d * d;
+    const double lines = static_cast<double>(std::min<std::int64_t>(c.last_scan - c.first_scan + 1, 16));
+    cell_noise += w * line_sigma_m * line_sigma_m / lines;
     const double s = pos.dot(u) - s_mean;
     var_s += w * s * s;
   });
@@ -175,10 +185,12 @@ TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen:
                                                  std::max(1.0, extent_m / kLineSpacing_m)));
   if (var_s <= 0.0 || extent_m < kMinBaseline_m) return rise;
   // Slope along the way from N lines spread var_s: var(slope) = s^2 / (N var_s);
-  // and the ground below departs from the plane as much as the cells do.
+  // and the ground below departs from the plane as much as the cells do
+  // beyond their own noise.
   const double slope_var = line_sigma_m * line_sigma_m / (rise.scans * var_s);
   rise.delta_d = x(1) * way.x() + x(2) * way.y();
-  rise.sigma_m = std::sqrt(dist * dist * slope_var + res / wsum);
+  const double misfit_var = std::max(0.0, (res - cell_noise) / wsum);  // beyond the cells' own noise
+  rise.sigma_m = std::sqrt(dist * dist * slope_var + misfit_var);
   rise.ok = std::isfinite(rise.sigma_m);
   return rise;
 }

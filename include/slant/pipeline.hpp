@@ -65,8 +65,9 @@ struct PipelineConfig {
   // A pitch bias of the navigation (or a mount error) moves every return by the
   // same angle; seen at h / tan(kappa) ahead, it is a height error no averaging
   // removes and, at constant height, no data reveals. Its expected size, after
-  // levelling and calibration (slant-calibrate), goes into every claimed sigma.
-  double attitude_bias_sigma_deg = 0.05;
+  // levelling and calibration, goes into every claimed sigma: the default is
+  // slant-calibrate's own kappa uncertainty on a 12 s flight (0.064 deg).
+  double attitude_bias_sigma_deg = 0.065;
   // The scanner's own systematic range error (UTM-30LX: +-30 mm from 0.1 to
   // 10 m, by target colour and incidence), common to every ray: a floor.
   double range_sigma_m = 0.01;

@@ -35,7 +35,8 @@ struct TerrainRise {
 struct TerrainQuery {
   bool ok = false;
   double ground_d = 0.0;  // ground's down coordinate below the query point [m]
-  double sigma_m = 0.0;   // its standard uncertainty
+  double sigma_m = 0.0;   // its standard uncertainty (from the cells' scatter, and the misfit)
+  double misfit_m = 0.0;  // how far the cells depart from the plane beyond their own noise
   double slope_n = 0.0;   // d(ground_d)/dn of the local plane (down per metre north)
   double slope_e = 0.0;   // d(ground_d)/de
   int cells = 0;          // cells used
@@ -52,7 +53,10 @@ class TerrainGrid {
   // Ground below (n, e): a weighted plane through the cells within the radius,
   // evaluated at the centre (unbiased on a slope even with one-sided data).
   // Not ok where the ground below has not been seen (yet).
-  TerrainQuery ground_below(double n, double e) const;
+  // line_sigma_m: the error common to one scan's points (as for rise_between);
+  // a cell's mean is that noisy over the lines it holds, and residuals beyond
+  // it are the ground departing from the plane. 0: from the points' spread.
+  TerrainQuery ground_below(double n, double e, double line_sigma_m = 0.0) const;
   // The rise from the ground ahead to the ground below, with its uncertainty
   // (large while few scans span the way: a single scan line fits any slope).
   // line_sigma_m: the error common to one scan's points (attitude noise seen
