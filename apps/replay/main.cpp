@@ -94,11 +94,107 @@ bool write_final(const std::string& path, const slant::OnboardChain& chain, slan
   return std::fclose(f) == 0;
 }
 
+// --stream: one JSON object a line (cli.md, tools/export/README.md). The first line
+// describes the run, then one line per processed scan, as the pipeline saw it.
+void write_stream_header(std::FILE* f, const slant::Config& config, const std::string& log_path) {
+  const slant::Mount& m = config.pipeline.mount;
+  std::fprintf(f, "{\"type\": \"header\", \"format\": 1, \"log\": \"");
+  for (const char c : log_path) {
+    if (c == '"' || c == '\\') std::fputc('\\', f);
+    if (static_cast<unsigned char>(c) >= 0x20) std::fputc(c, f);
+  }
+  std::fprintf(f, "\", \"mount\": {\"kappa_rad\": %.9f, \"roll_rad\": %.9f, \"lever_arm_body\": ", m.kappa_rad,
+               m.roll_rad);
+  write_vec(f, m.lever_arm_body);
+  const Eigen::Isometry3d t = slant::laser_to_body(m);
+  const Eigen::Quaterniond q(t.rotation());
+  std::fprintf(f, ", \"upside_down\": %s, \"q_body_laser\": [%.9f, %.9f, %.9f, %.9f]}, \"height_method\": \"%s\", "
+                  "\"gate_method\": \"%s\", \"max_range_m\": %.3f, \"step_angle_rad\": %.12f, \"front_step\": %d}\n",
+               m.upside_down ? "true" : "false", q.w(), q.x(), q.y(), q.z(),
+               slant::to_string(config.pipeline.height_method), slant::to_string(config.pipeline.gate_method),
+               config.pipeline.max_range_m, slant::kStepAngleRad, slant::kFrontStep);
+}
+
+void write_stream_scan(std::FILE* f, const ScanResult& r, const slant::Scan& scan, std::int64_t t_arrival_ns,
+                       const slant::OnboardChain& chain, slant::GateMethod method, std::uint64_t damaged) {
+  std::fprintf(f, "{\"type\": \"scan\", \"scan\": %" PRId64 ", \"t_ns\": %" PRId64 ", \"t_mid_ns\": %" PRId64
+               ", \"t_step0_ns\": %" PRId64 ", \"step_period_ns\": %" PRId64 ", \"first_step\": %d, \"cluster\": %d",
+               r.scan_index - 1, t_arrival_ns, r.t_ns, scan.t_step0_ns, scan.step_period_ns, scan.first_step,
+               scan.cluster);
+  std::fprintf(f, ", \"ranges_mm\": [");
+  for (int i = 0; i < scan.count; ++i) {
+    std::fprintf(f, i ? ",%u" : "%u", scan.range_mm[static_cast<std::size_t>(i)]);
+  }
+  std::fprintf(f, "], \"pose\": ");
+  if (r.pose_status == slant::PoseStatus::kOk) {
+    const Eigen::Quaterniond& q = r.pose.q_ned_body;
+    std::fprintf(f, "{\"q_ned_body\": [%.9f, %.9f, %.9f, %.9f], \"p_ned\": ", q.w(), q.x(), q.y(), q.z());
+    write_vec(f, r.pose.p_ned);
+    std::fprintf(f, ", \"v_ned\": ");
+    write_vec(f, r.pose.v_ned);
+    std::fprintf(f, "}");
+  } else {
+    std::fprintf(f, "null");
+  }
+  const slant::HeightEstimate& h = r.height;
+  std::fprintf(f, ", \"height\": {\"valid\": %s, \"height_m\": %.4f, \"sigma_m\": %.4f, \"status\": \"%s\", "
+                  "\"source\": \"%s\", \"scan_median_m\": %.4f, \"rays_used\": %d}",
+               h.valid() ? "true" : "false", h.height_m, h.sigma_m, slant::to_string(h.status),
+               slant::to_string(h.source), h.scan_median_m, h.rays_used);
+  const slant::GroundPlane& pl = r.plane;
+  std::fprintf(f, ", \"plane\": {\"valid\": %s, \"point_ned\": ", pl.valid ? "true" : "false");
+  write_vec(f, pl.point_ned);
+  std::fprintf(f, ", \"up_ned\": ");
+  write_vec(f, pl.up_ned);
+  std::fprintf(f, ", \"scan_dir\": ");
+  write_vec(f, pl.scan_dir);
+  std::fprintf(f, ", \"track_dir\": ");
+  write_vec(f, pl.track_dir);
+  std::fprintf(f, ", \"lift_m\": %.3f}", pl.lift_m);
+  // Points as flat [n, e, d, step, class] rows; class 0 ground, 1 obstacle, 2 unclassified.
+  std::fprintf(f, ", \"ground_points\": %d, \"obstacle_points\": %d, \"points\": [", r.ground_points,
+               r.obstacle_points);
+  for (int i = 0; i < r.n_points; ++i) {
+    const slant::ClassifiedPoint& p = r.points[static_cast<std::size_t>(i)];
+    std::fprintf(f, "%s[%.3f,%.3f,%.3f,%d,%d]", i ? "," : "", p.p_ned.x(), p.p_ned.y(), p.p_ned.z(), p.step,
+                 static_cast<int>(p.cls));
+  }
+  // Boxes alive after this scan: [id, min n, e, d, max n, e, d, hits].
+  const slant::BoxMerger& boxes = chain.pipeline().boxes();
+  std::fprintf(f, "], \"boxes\": [");
+  for (int i = 0; i < boxes.size(); ++i) {
+    const slant::Box& b = boxes[i];
+    std::fprintf(f, "%s[%u,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d]", i ? "," : "", b.id, b.min_ned.x(), b.min_ned.y(),
+                 b.min_ned.z(), b.max_ned.x(), b.max_ned.y(), b.max_ned.z(), b.hits);
+  }
+  const slant::ReportedGate g = slant::reported_gate(r, method);
+  const slant::TrackedGate& tg = r.tracked;
+  std::fprintf(f, "], \"gate\": {\"found\": %s, \"state\": \"%s\", \"left_ned\": ", g.found ? "true" : "false",
+               method == slant::GateMethod::kTracker ? slant::to_string(tg.state) : (g.found ? "found" : "none"));
+  write_vec(f, g.left_ned);
+  std::fprintf(f, ", \"right_ned\": ");
+  write_vec(f, g.right_ned);
+  std::fprintf(f, ", \"center_ned\": ");
+  write_vec(f, g.center_ned);
+  std::fprintf(f, ", \"waypoint_ned\": ");
+  write_vec(f, method == slant::GateMethod::kTracker ? tg.waypoint_ned : g.center_ned);
+  std::fprintf(f, ", \"normal_ne\": [%.4f, %.4f], \"width_m\": %.4f, \"hits\": %d, \"candidates\": %d}",
+               g.normal_ne.x(), g.normal_ne.y(), g.width_m, g.hits, g.candidates);
+  const auto& pc = chain.parser().counters();
+  const auto& nc = chain.nav_decoder().counters();
+  const auto& cc = chain.counters();
+  std::fprintf(f, ", \"health\": {\"scans_processed\": %" PRIu64 ", \"scans_rejected\": %" PRIu64
+                  ", \"scans_without_nav\": %" PRIu64 ", \"nav_samples\": %" PRIu64 ", \"nav_datagrams\": %" PRIu64
+                  ", \"nav_dropped\": %" PRIu64 ", \"damaged_records\": %" PRIu64 ", \"boxes_alive\": %d}}\n",
+               cc.scans_processed, pc.scans_rejected, cc.scans_without_nav, cc.nav_samples, nc.datagrams,
+               nc.total_dropped(), damaged, boxes.size());
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"slant-replay: runs the onboard parsers and pipeline over a .slog recording"};
-  std::string log_path, config_path, csv_path, final_path, ply_path, candidates_path;
+  std::string log_path, config_path, csv_path, final_path, ply_path, candidates_path, stream_path;
   bool realtime = false;
   app.add_option("log", log_path, "recording (.slog)")->required();
   app.add_option("--config", config_path, "configuration file (TOML); the recording's [mount] is used unless it sets one");
@@ -108,6 +204,9 @@ int main(int argc, char** argv) {
   app.add_option("--candidates", candidates_path,
                  "the paper scorer's gate candidates of every scan, best first (CSV: t_s,scan,rank,left_id,right_id,hits,"
                  "left_n,left_e,right_n,right_e)");
+  app.add_option("--stream", stream_path,
+                 "every processed scan as one JSON line: ranges, pose, height, plane, classified points, boxes, gate, "
+                 "counters (what slant-export reads)");
   app.add_flag("--realtime", realtime, "replay at the recorded pace");
   if (const auto rc = slant::parse_command_line(app, argc, argv)) return *rc;
 
@@ -159,6 +258,15 @@ int main(int argc, char** argv) {
     }
     std::fprintf(candidates, "t_s,scan,rank,left_id,right_id,hits,left_n,left_e,right_n,right_e\n");
   }
+  std::FILE* stream = nullptr;
+  if (!stream_path.empty()) {
+    stream = std::fopen(stream_path.c_str(), "wb");
+    if (!stream) {
+      std::fprintf(stderr, "slant-replay: %s: cannot create the stream file\n", stream_path.c_str());
+      return 1;
+    }
+    write_stream_header(stream, config, log_path);
+  }
   PlyWriter ply;
   if (!ply_path.empty() && !ply.open(ply_path)) {
     std::fprintf(stderr, "slant-replay: %s: cannot create the PLY file\n", ply_path.c_str());
@@ -170,7 +278,7 @@ int main(int argc, char** argv) {
   std::uint64_t scan_errors_reported = 0;
   slant::OnboardChain chain(
       config,
-      [&](const ScanResult& r, const slant::Scan&, std::int64_t t_arrival_ns) {
+      [&](const ScanResult& r, const slant::Scan& scan, std::int64_t t_arrival_ns) {
         const double t_s = static_cast<double>(t_arrival_ns) * 1e-9;
         if (r.height.valid()) ++valid_heights;
         const slant::ReportedGate g = slant::reported_gate(r, config.pipeline.gate_method);
@@ -208,6 +316,10 @@ int main(int argc, char** argv) {
                          c.left_id, c.right_id, c.hits, c.left_ned.x(), c.left_ned.y(), c.right_ned.x(),
                          c.right_ned.y());
           }
+        }
+        if (stream) {
+          write_stream_scan(stream, r, scan, t_arrival_ns, chain, config.pipeline.gate_method,
+                            reader.counters().damaged_regions);
         }
         ply.add(r);
       },
@@ -251,6 +363,7 @@ int main(int argc, char** argv) {
   bool ok = true;
   if (csv && std::fclose(csv) != 0) ok = false;
   if (candidates && std::fclose(candidates) != 0) ok = false;
+  if (stream && std::fclose(stream) != 0) ok = false;
   if (!ply.close()) ok = false;
   if (!final_path.empty() && !write_final(final_path, chain, config.pipeline.gate_method)) ok = false;
 
