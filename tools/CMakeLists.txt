@@ -3,3 +3,5 @@ add_subdirectory(sim)
 add_subdirectory(mount)
 add_subdirectory(emulator)
 add_subdirectory(calibrate)
+# Python: slant-export (MCAP for Foxglove), slant-import (ROS bags, MCAP).
+include(python_programs.cmake)
