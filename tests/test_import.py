@@ -76,8 +76,8 @@ def ros_quaternion(roll, pitch, yaw):
 class BagWriter:
     """rosbags writers for ROS 1 (.bag), ROS 2 (sqlite3 or mcap)."""
 
-    def __init__(self, path, kind):
-        self.kind = kind
+    def __init__(self, path, kind, old_defs=False):
+        self.kind, self.old_defs = kind, old_defs
         self.ts = get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
         if kind == "ros1":
             from rosbags.rosbag1 import Writer
@@ -91,7 +91,13 @@ class BagWriter:
 
     def write(self, topic, msgtype, msg, t_ns):
         if topic not in self.conns:
-            self.conns[topic] = self.w.add_connection(topic, msgtype, typestore=self.ts)
+            extra = {}
+            if self.old_defs:  # as the rosbag of 2010 wrote them: the header is roslib/Header
+                msgdef, md5 = self.ts.generate_msgdef(msgtype, ros_version=1)
+                extra = dict(msgdef=msgdef.replace("MSG: std_msgs/Header", "MSG: roslib/Header"), md5sum=md5)
+            else:
+                extra = dict(typestore=self.ts)
+            self.conns[topic] = self.w.add_connection(topic, msgtype, **extra)
         data = (self.ts.serialize_ros1(msg, msgtype) if self.kind == "ros1" else
                 self.ts.serialize_cdr(msg, msgtype))
         self.w.write(self.conns[topic], t_ns, data)
@@ -100,9 +106,10 @@ class BagWriter:
         self.w.close()
 
 
-def write_flight(path, kind, nav, n_rays=1081, inc=STEP, angle_min=None, seconds=SECONDS, scan=True):
+def write_flight(path, kind, nav, n_rays=1081, inc=STEP, angle_min=None, seconds=SECONDS, scan=True,
+                 old_defs=False):
     """A bag of the flight: LaserScan on /scan, and the navigation on /imu, /pose or /odom."""
-    w = BagWriter(path, kind)
+    w = BagWriter(path, kind, old_defs)
     T = w.ts.types
     stamp_t = T["builtin_interfaces/msg/Time"]
     header_t = T["std_msgs/msg/Header"]
@@ -315,6 +322,59 @@ class Import(unittest.TestCase):
         proc = run(exe, fine, "--out", out, "--imu-topic", "/imu", check=False)
         self.assertEqual(proc.returncode, 1)
         self.assertIn("finer than the UTM-30LX's 0.25 deg steps", proc.stderr)
+
+    def old_bag(self, name, mangle):
+        """A ROS 1 bag as the rosbag of 2010 wrote it: roslib/Header in the message
+        definitions, and index records (op 4) whose stated length or count is off."""
+        bag = self.dir / name
+        write_flight(bag, "ros1", "pose", old_defs=True)
+        data = bytearray(bag.read_bytes())
+        self.assertIn(b"MSG: roslib/Header", data)
+        pos, changed = len(b"#ROSBAG V2.0\n"), 0
+        while pos < len(data):
+            (hlen,) = struct.unpack_from("<I", data, pos)
+            header = bytes(data[pos + 4:pos + 4 + hlen])
+            dpos = pos + 4 + hlen
+            (dlen,) = struct.unpack_from("<I", data, dpos)
+            if b"op=\x04" in header:
+                mangle(data, pos, dpos, header)
+                changed += 1
+            pos = dpos + 4 + dlen
+        self.assertGreater(changed, 0)
+        bag.write_bytes(bytes(data))
+        return bag
+
+    def test_old_ros1_bag_with_stated_lengths_off(self):
+        def longer(data, pos, dpos, header):  # the stated data length 8 bytes longer than the entries
+            (dlen,) = struct.unpack_from("<I", data, dpos)
+            struct.pack_into("<I", data, dpos, dlen + 8)
+        bag = self.old_bag("old-lengths.bag", longer)
+        out, rows = self.import_and_replay(bag, "--pose-topic", "/pose")
+        self.check_heights(rows)
+        self.assertIn("record by record", read_meta(out))
+
+    def test_old_ros1_bag_with_counts_off(self):
+        def count(data, pos, dpos, header):  # the count field says one entry more than there is
+            at = pos + 4 + header.index(b"count=") + 6
+            (n,) = struct.unpack_from("<I", data, at)
+            struct.pack_into("<I", data, at, n + 1)
+        bag = self.old_bag("old-counts.bag", count)
+        _, rows = self.import_and_replay(bag, "--pose-topic", "/pose")
+        self.check_heights(rows)
+
+    def test_broken_bags_fail_in_one_line(self):
+        exe = os.path.join(BIN, "slant-import")
+        v12 = self.dir / "v12.bag"
+        v12.write_bytes(b"#ROSRECORD V1.2\n" + bytes(5000))
+        truncated = self.dir / "truncated.bag"
+        write_flight(truncated, "ros1", "pose", seconds=0.5, old_defs=True)
+        truncated.write_bytes(truncated.read_bytes()[:20000])
+        for bag, text in ((v12, "ROS bag format 1.2"), (truncated, "truncated.bag byte")):
+            proc = run(exe, bag, "--out", self.dir / "x.slog", "--pose-topic", "/pose", check=False)
+            self.assertEqual(proc.returncode, 1, proc.stderr)
+            self.assertEqual(proc.stderr.count("\n"), 1, proc.stderr)
+            self.assertIn(text, proc.stderr)
+            self.assertNotIn("Traceback", proc.stderr)
 
     def test_usage(self):
         exe = os.path.join(BIN, "slant-import")

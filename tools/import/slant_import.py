@@ -122,8 +122,24 @@ def open_reader(path):
     if not p.exists():
         raise Failure("%s: no such bag" % path)
     store = get_typestore(Stores.ROS1_NOETIC if p.suffix == ".bag" else Stores.ROS2_HUMBLE)
-    reader = AnyReader([p], default_typestore=store)
-    reader.open()
+    try:
+        reader = AnyReader([p], default_typestore=store)
+        reader.open()
+        reader.how = "rosbags"
+        return reader
+    except Exception as e:
+        if p.suffix != ".bag" or not p.is_file():
+            raise
+        why = describe_plain(e)
+    # An old ROS 1 bag (roslib/Header, index records that do not add up): record by record.
+    import ros1_scan
+    try:
+        reader = ros1_scan.Ros1ScanReader(str(p))
+    except ros1_scan.BagError as e:
+        raise Failure("%s (rosbags: %s)" % (e, why))
+    except Exception as e:
+        raise Failure("%s: cannot read it: %s (rosbags: %s)" % (path, describe_plain(e), why))
+    reader.how = "record by record, without its index (rosbags: %s)" % why
     return reader
 
 
@@ -305,7 +321,7 @@ def toml_str(s):
     return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
-def meta_text(args, scan_topic, nav_desc, mapper, geometries):
+def meta_text(args, scan_topic, nav_desc, mapper, geometries, how):
     kappa = args.mount[0]
     roll = args.mount[1] if len(args.mount) > 1 else 0.0
     lines = ["[sensor]", 'model = "UTM-30LX"', "imported = true",
@@ -316,7 +332,7 @@ def meta_text(args, scan_topic, nav_desc, mapper, geometries):
              "upside_down = %s" % ("true" if args.upside_down else "false"), "",
              "[import]", "source = %s" % toml_str(os.path.abspath(args.bag)),
              "scan_topic = %s" % toml_str(scan_topic), "navigation = %s" % toml_str(nav_desc),
-             'frames = "ROS ENU/FLU converted to NED/FRD"']
+             'frames = "ROS ENU/FLU converted to NED/FRD"', "read = %s" % toml_str(how)]
     exact = mapper.exact and len(geometries) == 1
     lines.append("scan_geometry = %s" % toml_str(
         "UTM-30LX steps as they are" if exact else
@@ -348,6 +364,8 @@ def run(args):
                 args.bag, "choose " + " or ".join(have) if have else
                 "the bag has no sensor_msgs/Imu, geometry_msgs/PoseStamped or nav_msgs/Odometry; give "
                 "--static-pose N,E,D,ROLL,PITCH,YAW for a scanner that did not move"))
+        if hasattr(reader, "check_types"):
+            reader.check_types(scan_conns + nav_conns)
         scans, mapper, geometries = read_scans(reader, scan_conns)
         if not scans:
             raise Failure("%s: topic %s has no messages" % (args.bag, scan_topic))
@@ -357,8 +375,14 @@ def run(args):
             if not nav:
                 raise Failure("%s: topic %s has no attitude (no message with an orientation)" % (
                     args.bag, nav_conns[0].topic))
+    except Exception as e:
+        import ros1_scan
+        if isinstance(e, ros1_scan.BagError):
+            raise Failure(str(e))
+        raise
     finally:
         reader.close()
+    how = reader.how
     if kind == "imu":
         p = tuple(args.static_pose[:3]) if args.static_pose else (0.0, 0.0, 0.0)
         nav = [(t, r, p, (0.0, 0.0, 0.0)) for t, r, _, _ in nav]
@@ -377,9 +401,9 @@ def run(args):
             t += period
         nav_desc = "static pose %s (N,E,D m, roll,pitch,yaw deg)" % ",".join("%g" % v for v in args.static_pose)
     origin = min(scans[0][0], nav[0][0])
-    meta = meta_text(args, scan_topic, nav_desc, mapper, geometries)
+    meta = meta_text(args, scan_topic, nav_desc, mapper, geometries, how)
     write_recording(args.out, meta, scans, nav, origin)
-    return len(scans), len(nav), mapper, geometries, nav_desc
+    return len(scans), len(nav), mapper, geometries, nav_desc, how
 
 
 def main(argv=None):
@@ -388,7 +412,7 @@ def main(argv=None):
         out_dir = os.path.dirname(os.path.abspath(args.out))
         if not os.path.isdir(out_dir):
             raise Failure("%s: directory %s does not exist" % (args.out, out_dir))
-        n_scans, n_nav, mapper, geometries, nav_desc = run(args)
+        n_scans, n_nav, mapper, geometries, nav_desc, how = run(args)
     except Failure as e:
         print("%s: %s" % (PROG, e), file=sys.stderr)
         return 1
@@ -398,13 +422,19 @@ def main(argv=None):
         print("%s: %s: %s" % (PROG, args.bag, describe(e)), file=sys.stderr)
         return 1
     mapped = "" if mapper.exact and len(geometries) == 1 else " (another scanner's rays mapped onto the nearest steps)"
-    print("%s: %d scans%s, %d navigation samples (%s) -> %s" % (PROG, n_scans, mapped, n_nav, nav_desc, args.out))
+    read = "" if how == "rosbags" else "; read %s" % how
+    print("%s: %d scans%s, %d navigation samples (%s) -> %s%s" % (PROG, n_scans, mapped, n_nav, nav_desc, args.out,
+                                                                read))
     return 0
 
 
+def describe_plain(e):
+    text = " ".join(str(e).split())
+    return text or type(e).__name__
+
+
 def describe(e):
-    text = " ".join(str(e).split()) or type(e).__name__
-    return "cannot read it: %s" % text
+    return "cannot read it: %s" % describe_plain(e)
 
 
 if __name__ == "__main__":
