@@ -202,7 +202,7 @@ endif()
 # --- export / import (tools/export, tools/import: Python, the pinned venv)
 # slant-export: a simulated flight into MCAP, read back with the mcap reader against the CSV.
 if(TARGET slant-sim AND TARGET slant-replay)
-  foreach(case Export Cli)
+  foreach(case Export Render Cli)
     add_test(NAME export:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_export.py ${case})
     set_tests_properties(export:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)
   endforeach()

@@ -222,6 +222,27 @@ class Export(unittest.TestCase):
         self.assertEqual(health["boxes_alive"], int(self.rows[-1]["boxes"]))
 
 
+class Render(unittest.TestCase):
+    def test_picture_from_the_mcap_contents(self):
+        """tools/export/render.py draws the README's picture from an exported file."""
+        with tempfile.TemporaryDirectory() as d:
+            slog, mcap, png = (os.path.join(d, n) for n in ("f.slog", "f.mcap", "f.png"))
+            run(os.path.join(BIN, "slant-sim"), SCENARIO, "--out", slog)
+            run(os.path.join(BIN, "slant-export"), slog, "--mcap", mcap)
+            csv_path = os.path.join(d, "r.csv")
+            run(os.path.join(BIN, "slant-replay"), slog, "--csv", csv_path)
+            with open(csv_path, newline="") as f:
+                rows = list(csv.DictReader(f))
+            confirmed = next(float(r["t_s"]) for r in rows if r["tracker_state"] == "confirmed")
+            proc = run(sys.executable, os.path.join(SOURCE, "tools", "export", "render.py"), mcap, "--png", png)
+            # By default a second after the gate was confirmed.
+            self.assertIn("at t = %.2f s" % (confirmed - float(rows[0]["t_s"]) + 1.0), proc.stdout)
+            with open(png, "rb") as f:
+                head = f.read(24)
+            self.assertEqual(head[:8], b"\x89PNG\r\n\x1a\n")
+            self.assertEqual(struct.unpack(">II", head[16:24]), (1170, 594))
+
+
 class Cli(unittest.TestCase):
     def test_help_usage_and_failures(self):
         exe = os.path.join(BIN, "slant-export")

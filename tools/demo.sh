@@ -31,7 +31,11 @@ awk -F, '
     printf "%7.2f %9.2f %9.3f %s %s  %s\n", t, truth_n[scan], truth_h[scan], h, err, gate
   }' "$out/truth.csv" "$out/result.csv"
 echo
-echo "outputs in $out/: flight.slog truth.csv result.csv final.json points.ply"
+echo "== slant-export $out/flight.slog --mcap $out/flight.mcap"
+"$bin/slant-export" "$out/flight.slog" --mcap "$out/flight.mcap"
+echo "   Foxglove: drag $out/flight.mcap onto its window (or File > Open local file); nothing to configure"
+echo
+echo "outputs in $out/: flight.slog truth.csv result.csv final.json points.ply flight.mcap"
 
 # The same flight live: slantd --sim runs the real daemon (40 Hz loop, driver,
 # MAVLink links) against slant-emulator on a pseudo-terminal, records every link,
