@@ -261,6 +261,15 @@ class Cli(unittest.TestCase):
             self.assertEqual(proc.returncode, 1)
             self.assertEqual(len(proc.stderr.splitlines()), 1, proc.stderr)
             self.assertIn(bad, proc.stderr)
+            config = os.path.join(d, "bad.toml")
+            with open(config, "w") as f:
+                f.write("[bogus]\nx = 1\n")
+            slog = os.path.join(d, "f.slog")
+            run(os.path.join(BIN, "slant-sim"), SCENARIO, "--out", slog)
+            proc = run(exe, slog, "--mcap", os.path.join(d, "x.mcap"), "--config", config, check=False)
+            self.assertEqual(proc.returncode, 1)
+            self.assertEqual(len(proc.stderr.splitlines()), 1, proc.stderr)
+            self.assertIn(config + ":1: key 'bogus'", proc.stderr)
 
 
 if __name__ == "__main__":

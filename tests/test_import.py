@@ -35,9 +35,16 @@ def run(*args, check=True):
 CLIMB = {"imu": 0.0}  # an Imu has no position: its flights keep their height
 
 
-def truth(t, nav=None):
+def truth(t, nav=None, profile="flight"):
     """The flight in NED/FRD: north at 2 m/s, climbing from 2.0 m at 0.1 m/s (level
-    for an Imu), pitched 3 deg nose down, rolled 2 deg right, heading 10 deg east of north."""
+    for an Imu), pitched 3 deg nose down, rolled 2 deg right, heading 10 deg east of north.
+    The "calib" profile sways 4 deg in pitch and roll and steps between 1.5 and 4.5 m,
+    what makes the mount observable to slant-calibrate."""
+    if profile == "calib":
+        h = 1.5 + 3.0 * (0.5 - 0.5 * math.cos(2 * math.pi * t / 8.0))
+        sway = math.radians(4.0)
+        return ((3.0 * t, 0.0, -h), (sway * math.sin(2 * math.pi * t / 4.0 + 1.0),
+                                     sway * math.sin(2 * math.pi * t / 4.0), 0.0))
     climb = CLIMB.get(nav, 0.1)
     return (2.0 * t, 0.3, -(2.0 + climb * t)), (math.radians(2.0), math.radians(-3.0), math.radians(10.0))
 
@@ -50,10 +57,10 @@ def r_ned_frd(roll, pitch, yaw):
                      [-sp, cp * sr, cp * cr]])
 
 
-def ranges_at(t, angles, nav):
+def ranges_at(t, angles, nav, profile):
     """Ranges [m] to flat ground at d = 0 for rays at scan angles (the UTM-30LX mount:
     the ray at angle a along (cos a cos k, -sin a, cos a sin k) in FRD)."""
-    p, att = truth(t, nav)
+    p, att = truth(t, nav, profile)
     r = r_ned_frd(*att)
     k = math.radians(KAPPA_DEG)
     out = []
@@ -107,7 +114,7 @@ class BagWriter:
 
 
 def write_flight(path, kind, nav, n_rays=1081, inc=STEP, angle_min=None, seconds=SECONDS, scan=True,
-                 old_defs=False):
+                 old_defs=False, profile="flight"):
     """A bag of the flight: LaserScan on /scan, and the navigation on /imu, /pose or /odom."""
     w = BagWriter(path, kind, old_defs)
     T = w.ts.types
@@ -134,10 +141,10 @@ def write_flight(path, kind, nav, n_rays=1081, inc=STEP, angle_min=None, seconds
                 header=header_t(**hdr_args(T0_NS + int(round(t_first * 1e9)), "laser")),
                 angle_min=angle_min, angle_max=angles[-1], angle_increment=inc,
                 time_increment=25e-3 / 1440, scan_time=0.025, range_min=0.023, range_max=30.0,
-                ranges=np.array(ranges_at(t, angles, nav), dtype=np.float32), intensities=np.zeros(0, np.float32))
+                ranges=np.array(ranges_at(t, angles, nav, profile), dtype=np.float32), intensities=np.zeros(0, np.float32))
             w.write("/scan", "sensor_msgs/msg/LaserScan", msg, t_ns)
             continue
-        p, att = truth(t, nav)
+        p, att = truth(t, nav, profile)
         qw, qx, qy, qz = ros_quaternion(*att)
         q = quat(x=qx, y=qy, z=qz, w=qw)
         p_enu = point(x=p[1], y=p[0], z=-p[2])
@@ -375,6 +382,23 @@ class Import(unittest.TestCase):
             self.assertEqual(proc.stderr.count("\n"), 1, proc.stderr)
             self.assertIn(text, proc.stderr)
             self.assertNotIn("Traceback", proc.stderr)
+
+    def test_calibrate_and_export_work_on_an_import(self):
+        """The imported recording is a recording: slant-calibrate finds the mount the
+        ranges were made with (12 deg) where the import was told 10.5 deg, and
+        slant-export writes every scan."""
+        bag = self.dir / "calib.bag"
+        write_flight(bag, "ros1", "pose", seconds=16.0, profile="calib")
+        out = self.dir / "calib.slog"
+        run(os.path.join(BIN, "slant-import"), bag, "--out", out, "--pose-topic", "/pose", "--mount", "10.5")
+        proc = run(os.path.join(BIN, "slant-calibrate"), out)
+        kappa = [l for l in proc.stdout.splitlines() if l.startswith("kappa_deg = ")]
+        self.assertEqual(len(kappa), 1, proc.stdout)
+        self.assertAlmostEqual(float(kappa[0].split()[2]), KAPPA_DEG, delta=0.1, msg=kappa[0])
+        self.assertIn("configured 10.50", kappa[0])
+        mcap = self.dir / "calib.mcap"
+        proc = run(os.path.join(BIN, "slant-export"), out, "--mcap", mcap)
+        self.assertIn("%d scans" % int(16.0 * SCAN_HZ), proc.stdout)
 
     def test_usage(self):
         exe = os.path.join(BIN, "slant-import")
