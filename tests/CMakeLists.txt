@@ -206,6 +206,12 @@ if(TARGET slant-sim AND TARGET slant-replay)
     add_test(NAME export:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_export.py ${case})
     set_tests_properties(export:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)
   endforeach()
+  if(TARGET slantd)
+    add_test(NAME export:DaemonRecording
+             COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_export.py DaemonRecording)
+    set_tests_properties(export:DaemonRecording PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}"
+                         TIMEOUT 300)
+  endif()
 endif()
 # slant-import: bags written with rosbags (ROS 1, ROS 2, MCAP; each attitude source),
 # converted, replayed by slant-replay, heights against the known flight.

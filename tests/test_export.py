@@ -222,6 +222,45 @@ class Export(unittest.TestCase):
         self.assertEqual(health["boxes_alive"], int(self.rows[-1]["boxes"]))
 
 
+class DaemonRecording(unittest.TestCase):
+    def test_slantd_health_and_events(self):
+        """A recording slantd made (--record) also has what it sent (SLANT_HEALTH,
+        about once a second) and its events: /slantd/health and /slantd/events."""
+        sys.path.insert(0, os.path.join(os.environ["SLANT_BINARY_DIR"], "mavlink-py"))
+        import slant_dialect
+        with tempfile.TemporaryDirectory() as d:
+            slog, mcap = os.path.join(d, "d.slog"), os.path.join(d, "d.mcap")
+            run(os.path.join(BIN, "slantd"), "--sim", SCENARIO, "--duration", "3", "--record", slog, "--quiet")
+            sent = []
+            with open(slog, "rb") as f:
+                data = f.read()
+            pos = 16 + struct.unpack_from("<I", data, 12)[0] + 4
+            parser = slant_dialect.MAVLink(None)
+            while pos + 24 <= len(data):
+                channel = data[pos + 4]
+                t_ns, n = struct.unpack_from("<qI", data, pos + 8)
+                if channel == 4:
+                    sent += [(t_ns, m) for m in parser.parse_buffer(data[pos + 20:pos + 20 + n]) or []
+                             if m.get_type() == "SLANT_HEALTH"]
+                pos += 24 + n
+            self.assertGreaterEqual(len(sent), 2)
+            run(os.path.join(BIN, "slant-export"), slog, "--mcap", mcap)
+            with open(mcap, "rb") as f:
+                reader = make_reader(f)
+                got = [(m.log_time, json.loads(m.data)) for _, _, m in reader.iter_messages(topics=["/slantd/health"])]
+            with open(mcap, "rb") as f:
+                events = list(make_reader(f).iter_messages(topics=["/slantd/events"]))
+            self.assertEqual(len(got), len(sent))
+            for (t, h), (t_sent, m) in zip(got, sent):
+                self.assertEqual(t, t_sent)
+                self.assertEqual(h["scans_processed"], m.scans_processed)
+                self.assertEqual(h["deadline_misses"], m.deadline_misses)
+                self.assertIn(h["scanner_state"], ("connecting", "starting", "streaming"))
+            self.assertEqual(got[-1][1]["scanner_state"], "streaming")
+            self.assertGreaterEqual(len(events), 2)  # started, stopped
+            self.assertEqual(events[0][0].name, "foxglove.Log")
+
+
 class Render(unittest.TestCase):
     def test_picture_from_the_mcap_contents(self):
         """tools/export/render.py draws the README's picture from an exported file."""

@@ -17,6 +17,11 @@ import sys
 import tempfile
 
 PROG = "slant-export"
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "import"))
+import slog_scip  # noqa: E402  (the .slog records)
+
+SCANNER_STATES = ("unknown", "connecting", "starting", "streaming", "stalled", "failed")
 
 # Frames. "world" is the display frame Foxglove's 3D panel expects (z up): x north,
 # y west, z up. "ned" is the project's local frame g; "body" is FRD; "laser" is the
@@ -100,6 +105,42 @@ def read_slog_meta(path):
         return ""
 
 
+def daemon_records(log, dialect_dir):
+    """What slantd sent (channel 4: SLANT_HEALTH) and noted (channel 5: events) in a
+    recording it made with --record; nothing for a simulated or imported one."""
+    health, events = [], []
+    parser = None
+    for channel, t_ns, payload in slog_scip.read_records(log, channels=(slog_scip.CH_OUT_TX, slog_scip.CH_EVENT)):
+        if channel == slog_scip.CH_EVENT:
+            events.append((t_ns, payload.decode("utf-8", "replace").strip()))
+            continue
+        if parser is None:
+            parser = mavlink_parser(dialect_dir)
+            if parser is None:
+                continue
+        try:
+            msgs = parser.parse_buffer(payload) or []
+        except Exception:  # a damaged datagram: what it held is lost, the rest goes on
+            continue
+        for m in msgs:
+            if m.get_type() == "SLANT_HEALTH":
+                health.append((t_ns, m))
+    return health, events
+
+
+def mavlink_parser(dialect_dir):
+    """The project dialect's parser (generated at build time: <build>/mavlink-py)."""
+    if dialect_dir and dialect_dir not in sys.path:
+        sys.path.insert(0, dialect_dir)
+    try:
+        import slant_dialect
+    except ImportError:
+        return None
+    parser = slant_dialect.MAVLink(None)
+    parser.robust_parsing = True
+    return parser
+
+
 def ts(ns):
     from foxglove.messages import Timestamp
     return Timestamp(sec=ns // 1_000_000_000, nsec=ns % 1_000_000_000)
@@ -177,6 +218,38 @@ class Exporter:
         self.live_boxes = set()
         self.counts = {}
         self.meta_text = meta_text
+
+    def write_daemon(self, health, events):
+        """Channels of a recording slantd made: only there when it has them."""
+        import foxglove
+        from foxglove.channels import LogChannel
+        from foxglove.messages import Log, LogLevel
+        if health:
+            self.daemon_health = foxglove.Channel("/slantd/health", message_encoding="json", schema=json_schema(
+                "slant.DaemonHealth", {"cycle_time_last_us": INTEGER, "cycle_time_worst_us": INTEGER,
+                                       "deadline_misses": INTEGER, "scans_processed": INTEGER,
+                                       "scans_dropped": INTEGER, "nav_age_ms": INTEGER, "boxes": INTEGER,
+                                       "scanner_state": STRING, "height_valid": BOOLEAN, "nav_ok": BOOLEAN,
+                                       "scanner_ok": BOOLEAN, "height_m": NUMBER}))
+        if events:
+            self.events = LogChannel("/slantd/events")
+        for t_ns, m in health:
+            msg = {"cycle_time_last_us": m.cycle_time_last, "cycle_time_worst_us": m.cycle_time_worst,
+                   "deadline_misses": m.deadline_misses, "scans_processed": m.scans_processed,
+                   "scans_dropped": m.scans_dropped, "boxes": m.boxes,
+                   "scanner_state": SCANNER_STATES[m.scanner_state] if m.scanner_state < len(SCANNER_STATES)
+                   else str(m.scanner_state),
+                   "height_valid": bool(m.flags & 1), "nav_ok": bool(m.flags & 2), "scanner_ok": bool(m.flags & 4)}
+            if m.nav_age != 0xFFFFFFFF:
+                msg["nav_age_ms"] = m.nav_age
+            if math.isfinite(m.height):
+                msg["height_m"] = m.height
+            self.daemon_health.log(msg, log_time=t_ns)
+            self._count("/slantd/health")
+        for t_ns, text in events:
+            self.events.log(Log(timestamp=ts(t_ns), level=LogLevel.Info, message=text, name="slantd", file="",
+                                line=0), log_time=t_ns)
+            self._count("/slantd/events")
 
     def _count(self, topic, n=1):
         self.counts[topic] = self.counts.get(topic, 0) + n
@@ -354,7 +427,7 @@ class Exporter:
             self._count(topic)
 
 
-def export(log, out, config, replay):
+def export(log, out, config, replay, dialect_dir):
     import foxglove
     with tempfile.TemporaryDirectory(prefix="slant-export-") as tmp:
         stream_path = os.path.join(tmp, "stream.jsonl")
@@ -392,6 +465,8 @@ def export(log, out, config, replay):
                         continue
                     exporter.write(s)
                     scans += 1
+                if scans:
+                    exporter.write_daemon(*daemon_records(log, dialect_dir))
         return scans, exporter.counts if scans else {}
 
 
@@ -408,7 +483,8 @@ def main(argv=None):
         if not os.path.isfile(args.log):
             raise Failure("%s: no such recording" % args.log)
         replay = find_replay(args.replay)
-        scans, counts = export(args.log, args.mcap, args.config, replay)
+        dialect = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(replay))), "mavlink-py")
+        scans, counts = export(args.log, args.mcap, args.config, replay, dialect)
     except Failure as e:
         print("%s: %s" % (PROG, e), file=sys.stderr)
         return 1

@@ -85,3 +85,30 @@ def md_scan_reply(ranges_mm, time_ms):
         out += [block, sum_char(block), "\n"]
     out.append("\n")
     return "".join(out).encode("ascii")
+
+
+def read_records(path, channels=None):
+    """Yields (channel, t_ns, payload) of the intact records of a recording; a
+    damaged stretch is stepped over to the next record whose crc holds (slog.md)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if len(data) < 20 or data[:8] != MAGIC:
+        return
+    (meta_len,) = struct.unpack_from("<I", data, 12)
+    pos = 16 + meta_len + 4
+    while pos + 24 <= len(data):
+        if data[pos:pos + 4] == b"REC1":
+            channel = data[pos + 4]
+            t_ns, n = struct.unpack_from("<qI", data, pos + 8)
+            end = pos + 20 + n
+            if end + 4 <= len(data):
+                (crc,) = struct.unpack_from("<I", data, end)
+                if zlib.crc32(data[pos + 4:end]) & 0xFFFFFFFF == crc:
+                    if channels is None or channel in channels:
+                        yield channel, t_ns, data[pos + 20:end]
+                    pos = end + 4
+                    continue
+        nxt = data.find(b"REC1", pos + 1)
+        if nxt < 0:
+            return
+        pos = nxt
