@@ -300,11 +300,18 @@ class Cli(unittest.TestCase):
             self.assertEqual(proc.returncode, 1)
             self.assertEqual(len(proc.stderr.splitlines()), 1, proc.stderr)
             self.assertIn(bad, proc.stderr)
+            # A damaged stretch: said in one line, and the export goes on past it.
+            slog = os.path.join(d, "f.slog")
+            run(os.path.join(BIN, "slant-sim"), SCENARIO, "--out", slog)
+            with open(slog, "r+b") as f:
+                f.seek(800_000)
+                f.write(b"\xff" * 64)
+            proc = run(exe, slog, "--mcap", os.path.join(d, "damaged.mcap"))
+            self.assertRegex(proc.stderr, r"^slant-export: .*f\.slog.*byte \d+")
+            self.assertRegex(proc.stdout, r"slant-export: 4[67]\d scans")
             config = os.path.join(d, "bad.toml")
             with open(config, "w") as f:
                 f.write("[bogus]\nx = 1\n")
-            slog = os.path.join(d, "f.slog")
-            run(os.path.join(BIN, "slant-sim"), SCENARIO, "--out", slog)
             proc = run(exe, slog, "--mcap", os.path.join(d, "x.mcap"), "--config", config, check=False)
             self.assertEqual(proc.returncode, 1)
             self.assertEqual(len(proc.stderr.splitlines()), 1, proc.stderr)

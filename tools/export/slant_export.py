@@ -427,47 +427,67 @@ class Exporter:
             self._count(topic)
 
 
+def replay_failure(proc, err):
+    err.seek(0)
+    lines = [l for l in err.read().decode("utf-8", "replace").splitlines() if l.strip()]
+    why = lines[-1] if lines else "slant-replay ended with exit status %d" % proc.returncode
+    return Failure(why.replace("slant-replay: ", "", 1))
+
+
 def export(log, out, config, replay, dialect_dir):
+    """Runs slant-replay with --stream into a pipe (no temporary file, whatever the
+    flight's length) and writes the MCAP as the scans come."""
     import foxglove
-    with tempfile.TemporaryDirectory(prefix="slant-export-") as tmp:
-        stream_path = os.path.join(tmp, "stream.jsonl")
-        cmd = [replay, log, "--stream", stream_path]
-        if config:
-            cmd += ["--config", config]
-        proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        if proc.returncode != 0:
-            lines = [l for l in proc.stderr.splitlines() if l.strip()]
-            why = lines[-1] if lines else "exit status %d" % proc.returncode
-            raise Failure(why.replace("slant-replay: ", "", 1))
-        for line in proc.stderr.splitlines():  # damaged records: said, and the export goes on
-            print(line.replace("slant-replay", PROG, 1), file=sys.stderr)
-        out_dir = os.path.dirname(os.path.abspath(out))
-        if not os.path.isdir(out_dir):
-            raise Failure("%s: directory %s does not exist" % (out, out_dir))
-        scans = 0
-        with open(stream_path, "r", encoding="utf-8") as stream:
-            header = json.loads(stream.readline() or "null")
-            if not header or header.get("type") != "header":
-                raise Failure("%s: slant-replay --stream wrote no header" % log)
-            try:
-                writer = foxglove.open_mcap(out, allow_overwrite=True)
-            except Exception as e:  # the SDK raises its own error types for I/O
-                raise Failure("%s: cannot create the MCAP file: %s" % (out, e))
-            with writer:
-                meta_text = read_slog_meta(log)
-                writer.write_metadata("slant", {"recording": os.path.basename(log), "recording_meta": meta_text,
-                                                "height_method": header["height_method"],
-                                                "gate_method": header["gate_method"]})
-                exporter = Exporter(header, meta_text)
-                for line in stream:
-                    s = json.loads(line)
-                    if s.get("type") != "scan":
-                        continue
-                    exporter.write(s)
-                    scans += 1
-                if scans:
+    out_dir = os.path.dirname(os.path.abspath(out))
+    if not os.path.isdir(out_dir):
+        raise Failure("%s: directory %s does not exist" % (out, out_dir))
+    read_fd, write_fd = os.pipe()
+    cmd = [replay, log, "--stream", "/dev/fd/%d" % write_fd]
+    if config:
+        cmd += ["--config", config]
+    with tempfile.TemporaryFile() as err:
+        try:
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, pass_fds=(write_fd,))
+        finally:
+            os.close(write_fd)
+        scans, exporter = 0, None
+        try:
+            with os.fdopen(read_fd, "r", encoding="utf-8") as stream:
+                first = stream.readline()
+                if not first:
+                    proc.wait()
+                    if proc.returncode != 0:
+                        raise replay_failure(proc, err)
+                    raise Failure("%s: slant-replay --stream wrote nothing" % log)
+                header = json.loads(first)
+                if header.get("type") != "header":
+                    raise Failure("%s: slant-replay --stream wrote no header" % log)
+                try:
+                    writer = foxglove.open_mcap(out, allow_overwrite=True)
+                except Exception as e:  # the SDK raises its own error types for I/O
+                    raise Failure("%s: cannot create the MCAP file: %s" % (out, e))
+                with writer:
+                    meta_text = read_slog_meta(log)
+                    writer.write_metadata("slant", {"recording": os.path.basename(log), "recording_meta": meta_text,
+                                                    "height_method": header["height_method"],
+                                                    "gate_method": header["gate_method"]})
+                    exporter = Exporter(header, meta_text)
+                    for line in stream:
+                        s = json.loads(line)
+                        if s.get("type") == "scan":
+                            exporter.write(s)
+                            scans += 1
+                    if proc.wait() != 0:
+                        raise replay_failure(proc, err)
                     exporter.write_daemon(*daemon_records(log, dialect_dir))
-        return scans, exporter.counts if scans else {}
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        err.seek(0)
+        for line in err.read().decode("utf-8", "replace").splitlines():  # damage: said, and the export went on
+            print(line.replace("slant-replay", PROG, 1), file=sys.stderr)
+    return scans, exporter.counts
 
 
 def main(argv=None):

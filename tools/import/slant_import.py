@@ -250,6 +250,8 @@ def read_nav(reader, conns, kind):
         msg = reader.deserialize(raw, conn.msgtype)
         t = stamp_ns(msg, t_bag)
         if kind == "imu":
+            if len(msg.orientation_covariance) and msg.orientation_covariance[0] == -1:
+                continue  # REP 145: this Imu gives no orientation
             q = msg.orientation
             pose_p, twist = None, None
         elif kind == "pose":
