@@ -259,6 +259,9 @@ class DaemonRecording(unittest.TestCase):
             self.assertEqual(got[-1][1]["scanner_state"], "streaming")
             self.assertGreaterEqual(len(events), 2)  # started, stopped
             self.assertEqual(events[0][0].name, "foxglove.Log")
+            png = os.path.join(d, "d.png")  # the picture of it too
+            run(sys.executable, os.path.join(SOURCE, "tools", "export", "render.py"), mcap, "--png", png)
+            self.assertGreater(os.path.getsize(png), 10000)
 
 
 class Render(unittest.TestCase):

@@ -35,6 +35,8 @@ def read(path):
     with open(path, "rb") as f:
         for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
             if schema.encoding == "protobuf":
+                if schema.name not in decoders:
+                    continue  # not drawn (the daemon's events)
                 value = decoders[schema.name]()
                 value.ParseFromString(message.data)
             else:
