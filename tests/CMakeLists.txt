@@ -218,7 +218,8 @@ endif()
 if(TARGET slant-replay AND TARGET slant-calibrate)
   foreach(case ros1_imu ros1_pose ros2_odom ros2_imu mcap_file_pose other_scanner_geometry_maps_onto_nearest_steps
           static_pose_for_a_bench errors_are_one_clear_line old_ros1_bag_with_stated_lengths_off
-          old_ros1_bag_with_counts_off broken_bags_fail_in_one_line calibrate_and_export_work_on_an_import usage)
+          old_ros1_bag_with_counts_off cut_old_bag_imports_its_complete_chunks broken_bags_fail_in_one_line
+          calibrate_and_export_work_on_an_import usage)
     add_test(NAME import:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_import.py Import.test_${case})
     set_tests_properties(import:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)
   endforeach()

@@ -83,12 +83,16 @@ def ros_quaternion(roll, pitch, yaw):
 class BagWriter:
     """rosbags writers for ROS 1 (.bag), ROS 2 (sqlite3 or mcap)."""
 
-    def __init__(self, path, kind, old_defs=False):
+    def __init__(self, path, kind, old_defs=False, chunk_bytes=None, compression=None):
         self.kind, self.old_defs = kind, old_defs
         self.ts = get_typestore(Stores.ROS1_NOETIC if kind == "ros1" else Stores.ROS2_HUMBLE)
         if kind == "ros1":
             from rosbags.rosbag1 import Writer
             self.w = Writer(Path(path))
+            if chunk_bytes:
+                self.w.chunk_threshold = chunk_bytes
+            if compression:
+                self.w.set_compression(getattr(Writer.CompressionFormat, compression))
         else:
             from rosbags.rosbag2 import StoragePlugin, Writer
             plugin = StoragePlugin.MCAP if kind == "mcap" else StoragePlugin.SQLITE3
@@ -114,9 +118,9 @@ class BagWriter:
 
 
 def write_flight(path, kind, nav, n_rays=1081, inc=STEP, angle_min=None, seconds=SECONDS, scan=True,
-                 old_defs=False, profile="flight"):
+                 old_defs=False, profile="flight", chunk_bytes=None, compression=None):
     """A bag of the flight: LaserScan on /scan, and the navigation on /imu, /pose or /odom."""
-    w = BagWriter(path, kind, old_defs)
+    w = BagWriter(path, kind, old_defs, chunk_bytes, compression)
     T = w.ts.types
     stamp_t = T["builtin_interfaces/msg/Time"]
     header_t = T["std_msgs/msg/Header"]
@@ -369,6 +373,24 @@ class Import(unittest.TestCase):
         _, rows = self.import_and_replay(bag, "--pose-topic", "/pose")
         self.check_heights(rows)
 
+    def test_cut_old_bag_imports_its_complete_chunks(self):
+        """A bag whose recording was cut (power lost): the complete chunks before the
+        cut import, and the summary says where it was cut; bz2 chunks."""
+        bag = self.dir / "cut.bag"
+        write_flight(bag, "ros1", "pose", old_defs=True, chunk_bytes=64 * 1024, compression="BZ2")
+        data = bag.read_bytes()
+        bag.write_bytes(data[:len(data) * 2 // 3])
+        out = self.dir / "cut.slog"
+        proc = run(os.path.join(BIN, "slant-import"), bag, "--out", out, "--pose-topic", "/pose",
+                   "--mount", str(KAPPA_DEG))
+        self.assertRegex(proc.stdout, r"the file is cut at byte \d+: its complete chunks before that")
+        scans = int(proc.stdout.split(": ", 1)[1].split()[0])
+        self.assertTrue(0.3 * SECONDS * SCAN_HZ < scans < SECONDS * SCAN_HZ, proc.stdout)
+        replay = run(os.path.join(BIN, "slant-replay"), out, "--csv", self.dir / "cut.csv")
+        self.assertIn("%d scans processed (0 rejected" % scans, replay.stdout)
+        with open(self.dir / "cut.csv", newline="") as f:
+            self.check_heights(list(csv.DictReader(f)))
+
     def test_broken_bags_fail_in_one_line(self):
         exe = os.path.join(BIN, "slant-import")
         v12 = self.dir / "v12.bag"
@@ -376,7 +398,7 @@ class Import(unittest.TestCase):
         truncated = self.dir / "truncated.bag"
         write_flight(truncated, "ros1", "pose", seconds=0.5, old_defs=True)
         truncated.write_bytes(truncated.read_bytes()[:20000])
-        for bag, text in ((v12, "ROS bag format 1.2"), (truncated, "truncated.bag byte")):
+        for bag, text in ((v12, "ROS bag format 1.2"), (truncated, "before any complete chunk")):
             proc = run(exe, bag, "--out", self.dir / "x.slog", "--pose-topic", "/pose", check=False)
             self.assertEqual(proc.returncode, 1, proc.stderr)
             self.assertEqual(proc.stderr.count("\n"), 1, proc.stderr)

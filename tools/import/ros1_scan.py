@@ -21,6 +21,14 @@ class BagError(Exception):
     """What is wrong with the bag, in one line."""
 
 
+class Truncated(BagError):
+    """The file ends inside a record."""
+
+    def __init__(self, message, offset):
+        super().__init__(message)
+        self.offset = offset
+
+
 def parse_fields(buf, p, stop):
     """The name=value fields from p to stop, or None."""
     fields = {}
@@ -62,6 +70,8 @@ def records(buf, start, end, where):
     while pos < end:
         parsed = parse_header(buf, pos, end)
         if parsed is None:
+            if pos + 8 > end or (pos + 4 <= end and pos + 4 + struct.unpack_from("<I", buf, pos)[0] > end):
+                raise Truncated("%s byte %d: the file ends inside a record header" % (where, pos), pos)
             raise BagError("%s byte %d: not a bag record" % (where, pos))
         fields, p = parsed
         (data_len,) = struct.unpack_from("<I", buf, p)
@@ -78,8 +88,8 @@ def records(buf, start, end, where):
                 break
         else:
             if p + data_len > end:
-                raise BagError("%s byte %d: a record of %d bytes runs past the end (%d bytes)" % (
-                    where, pos, data_len, end))
+                raise Truncated("%s byte %d: a record of %d bytes runs past the end (%d bytes)" % (
+                    where, pos, data_len, end), pos)
             raise BagError("%s byte %d: no record follows this one's %d bytes" % (where, pos, data_len))
         yield fields, memoryview(buf)[p:p + length], pos
         pos = p + length
@@ -109,7 +119,8 @@ class Connection:
 
 
 def read_bag(path):
-    """(connections by id, [(conn id, t_ns, bytes)]) of a ROS 1 bag, index ignored."""
+    """(connections by id, [(conn id, t_ns, bytes)], offset where the file is cut
+    or None) of a ROS 1 bag, index ignored; a cut file gives its intact chunks."""
     with open(path, "rb") as f:
         buf = f.read()
     if buf.startswith(MAGIC_V12):
@@ -127,7 +138,16 @@ def read_bag(path):
         conns.setdefault(cid, Connection(cid, fields.get("topic", b"").decode("utf-8", "replace") or get("topic"),
                                          get("type"), get("md5sum"), get("message_definition")))
 
-    for fields, data, pos in records(buf, len(MAGIC_V2), len(buf), path):
+    truncated = None
+    top = records(buf, len(MAGIC_V2), len(buf), path)
+    while True:
+        try:
+            fields, data, pos = next(top)
+        except StopIteration:
+            break
+        except Truncated as e:
+            truncated = e.offset
+            break
         op = fields["op"][0]
         where = "%s byte %d" % (path, pos)
         if op == OP_CHUNK:
@@ -146,7 +166,9 @@ def read_bag(path):
                     messages.append((u32(cf, "conn", cwhere), sec * 1_000_000_000 + nsec, bytes(cd)))
         elif op == OP_CONNECTION:
             connection(fields, data, where)
-    return conns, messages
+    if truncated is not None and not messages:
+        raise BagError("%s: the file ends at byte %d inside a record, before any complete chunk" % (path, truncated))
+    return conns, messages, truncated
 
 
 class Ros1ScanReader:
@@ -156,7 +178,7 @@ class Ros1ScanReader:
         from rosbags.typesys import Stores, get_typestore
         self.paths = [path]
         self.store = get_typestore(Stores.ROS1_NOETIC)
-        by_id, self._messages = read_bag(path)
+        by_id, self._messages, self.truncated = read_bag(path)
         self.connections = []
         for c in by_id.values():
             parts = c.msgtype.split("/")

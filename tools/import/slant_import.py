@@ -140,6 +140,8 @@ def open_reader(path):
     except Exception as e:
         raise Failure("%s: cannot read it: %s (rosbags: %s)" % (path, describe_plain(e), why))
     reader.how = "record by record, without its index (rosbags: %s)" % why
+    if reader.truncated is not None:
+        reader.how += "; the file is cut at byte %d: its complete chunks before that" % reader.truncated
     return reader
 
 
