@@ -316,6 +316,7 @@ class Import(unittest.TestCase):
             ((bag, "--out", out, "--pose-topic", "/imu"), "topic /imu is sensor_msgs/msg/Imu"),
             ((bag, "--out", out), "no attitude given: choose --imu-topic /imu"),
             ((self.dir / "missing.bag", "--out", out, "--imu-topic", "/imu"), "missing.bag: no such bag"),
+            ((self.dir, "--out", out, "--imu-topic", "/imu"), "a directory without metadata.yaml: not a ROS 2 bag"),
         ]
         for args, text in cases:
             proc = run(exe, *args, check=False)

@@ -121,6 +121,8 @@ def open_reader(path):
     p = Path(path)
     if not p.exists():
         raise Failure("%s: no such bag" % path)
+    if p.is_dir() and not (p / "metadata.yaml").exists():
+        raise Failure("%s: a directory without metadata.yaml: not a ROS 2 bag" % path)
     store = get_typestore(Stores.ROS1_NOETIC if p.suffix == ".bag" else Stores.ROS2_HUMBLE)
     try:
         reader = AnyReader([p], default_typestore=store)
@@ -128,6 +130,8 @@ def open_reader(path):
         reader.how = "rosbags"
         return reader
     except Exception as e:
+        if "Profile is not ros2" in str(e):
+            raise Failure("%s: an MCAP file, but not of ROS 2 messages (its profile is not ros2)" % path)
         if p.suffix != ".bag" or not p.is_file():
             raise
         why = describe_plain(e)
