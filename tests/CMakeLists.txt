@@ -205,3 +205,30 @@ if(TARGET slant-sim)
   add_dependencies(test_calibrate_cli slant-sim slant-calibrate)
 endif()
 # --- end calibrate
+
+# --- export / import (tools/export, tools/import: Python, the pinned venv)
+# slant-export: a simulated flight into MCAP, read back with the mcap reader against the CSV.
+if(TARGET slant-sim AND TARGET slant-replay)
+  foreach(case Export Render Cli)
+    add_test(NAME export:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_export.py ${case})
+    set_tests_properties(export:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)
+  endforeach()
+  if(TARGET slantd)
+    add_test(NAME export:DaemonRecording
+             COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_export.py DaemonRecording)
+    set_tests_properties(export:DaemonRecording PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}"
+                         TIMEOUT 300)
+  endif()
+endif()
+# slant-import: bags written with rosbags (ROS 1, ROS 2, MCAP; each attitude source),
+# converted, replayed by slant-replay, heights against the known flight.
+if(TARGET slant-replay AND TARGET slant-calibrate)
+  foreach(case ros1_imu ros1_pose ros2_odom ros2_imu mcap_file_pose other_scanner_geometry_maps_onto_nearest_steps
+          static_pose_for_a_bench errors_are_one_clear_line old_ros1_bag_with_stated_lengths_off
+          old_ros1_bag_with_counts_off cut_old_bag_imports_its_complete_chunks broken_bags_fail_in_one_line
+          calibrate_and_export_work_on_an_import usage)
+    add_test(NAME import:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_import.py Import.test_${case})
+    set_tests_properties(import:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)
+  endforeach()
+endif()
+# --- end export / import
