@@ -12,22 +12,25 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
 .PHONY: deps build test demo clean cross-deps cross-test cross-test-aarch64 cross-test-armhf \
   bench bench-deps fuzz fuzz-deps sanitize sanitize-thread
 
-# dpkg-query, not dpkg -s: with the cross architectures added, `dpkg -s zlib1g-dev`
-# fails as ambiguous (amd64 and arm64 instances) although it is installed.
-deps: $(VENV)/.stamp
-	@missing=$$(for p in $(APT_PACKAGES); do \
+# Installs the Debian packages of $(2) that are missing (idempotent; dpkg-query,
+# not dpkg -s: with the cross architectures added, `dpkg -s zlib1g-dev` fails as
+# ambiguous (amd64 and arm64 instances) although it is installed). $(1) names the step.
+define apt_install
+	@missing=$$(for p in $(2); do \
 	  dpkg-query -W -f='$${db:Status-Abbrev}\n' $$p 2>/dev/null | grep -q '^ii' || echo $$p; done); \
 	if [ -n "$$missing" ]; then \
-	  echo "deps: installing$$(echo $$missing | sed 's/^/ /')"; \
+	  echo "$(1): installing$$(echo $$missing | sed 's/^/ /')"; \
 	  $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
 	fi
+endef
+
+deps: $(VENV)/.stamp
+	$(call apt_install,deps,$(APT_PACKAGES))
 
 # The virtual environment depends on the apt step (python3-venv) and the pins.
 $(VENV)/.stamp: tools/requirements.txt
-	@command -v python3 >/dev/null 2>&1 && python3 -c 'import venv, ensurepip' 2>/dev/null || { \
-	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends python3 python3-venv; }
+	$(call apt_install,venv,python3 python3-venv)
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check -r tools/requirements.txt
 	touch $@
@@ -53,18 +56,12 @@ FUZZ_PACKAGES  := clang-14 libclang-rt-14-dev
 # libpcl-dev: the optional PCL baseline (slant-bench-pcl), large (~420 packages).
 BENCH_PACKAGES := valgrind libpcl-dev
 
-# Installs what is missing, like `deps` (apt-get, idempotent); the target
-# architectures are added to dpkg first.
+# The target architectures are added to dpkg first.
 cross-deps: deps
-	@added=; for a in arm64 armhf; do \
-	  dpkg --print-foreign-architectures | grep -qx $$a || { $(SUDO) dpkg --add-architecture $$a; added=1; }; \
-	done; \
-	missing=$$(for p in $(CROSS_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
-	if [ -n "$$missing$$added" ]; then \
-	  echo "cross-deps: installing$$(echo $$missing | sed 's/^/ /')"; \
-	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
-	fi
+	@for a in arm64 armhf; do \
+	  dpkg --print-foreign-architectures | grep -qx $$a || $(SUDO) dpkg --add-architecture $$a; \
+	done
+	$(call apt_install,cross-deps,$(CROSS_PACKAGES))
 	$(SUDO) ./cmake/toolchains/qemu-binfmt.sh aarch64 arm
 
 # Cross-builds everything and runs the whole ctest suite on the ARM binaries
@@ -90,25 +87,14 @@ cross-test-aarch64 cross-test-armhf: cross-test-%: cross-deps
 # Benchmarks on the host build, instruction counts under callgrind, the PCL
 # baseline, one table. Its packages first, so that the build finds PCL.
 bench-deps: deps
-	@missing=$$(for p in $(BENCH_PACKAGES); do \
-	  dpkg-query -W -f='$${db:Status-Abbrev}\n' $$p 2>/dev/null | grep -q '^ii' || echo $$p; done); \
-	if [ -n "$$missing" ]; then \
-	  echo "bench-deps: installing$$(echo $$missing | sed 's/^/ /')"; \
-	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
-	fi
+	$(call apt_install,bench-deps,$(BENCH_PACKAGES))
 bench: bench-deps
 	$(MAKE) build
 	./bench/run.sh $(BUILD)
 
 # libFuzzer targets (clang, ASan + UBSan) in build-fuzz/, each given a short smoke run.
 fuzz-deps: deps
-	@missing=$$(for p in $(FUZZ_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
-	if [ -n "$$missing" ]; then \
-	  echo "fuzz-deps: installing$$(echo $$missing | sed 's/^/ /')"; \
-	  $(SUDO) apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends $$missing; \
-	fi
+	$(call apt_install,fuzz-deps,$(FUZZ_PACKAGES))
 fuzz: fuzz-deps
 	cmake --preset fuzz
 	cmake --build --preset fuzz -j $(JOBS) --target fuzz_all
