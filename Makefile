@@ -9,7 +9,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libeigen3-dev catch2 libcli11-dev libtomlplusplus-dev zlib1g-dev \
   libbenchmark-dev python3 python3-venv rt-tests
 
-.PHONY: deps build test demo clean cross-deps cross-test cross-test-aarch64 cross-test-armhf \
+.PHONY: deps build test demo clean install cross-deps cross-test cross-test-aarch64 cross-test-armhf \
   bench bench-deps fuzz fuzz-deps sanitize sanitize-thread
 
 # Installs the Debian packages of $(2) that are missing (idempotent; dpkg-query,
@@ -47,6 +47,13 @@ demo: build
 
 clean:
 	rm -rf $(BUILD)
+
+# Installs the programs, the default configuration, the systemd unit and the
+# libraries (a CMake package) of a build: `make install BUILD=build-aarch64
+# DESTDIR=/tmp/stage` stages a cross build for the payload computer.
+PREFIX ?= /usr/local
+install:
+	DESTDIR=$(DESTDIR) cmake --install $(BUILD) --prefix $(PREFIX)
 
 # --- embedded: cross builds under qemu, benchmarks, fuzzing, sanitizers
 CROSS_PACKAGES := g++-aarch64-linux-gnu g++-arm-linux-gnueabihf qemu-user qemu-user-binfmt \
