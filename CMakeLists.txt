@@ -26,6 +26,7 @@ include(MavlinkGenerate)
 
 add_subdirectory(src)
 add_subdirectory(drivers/hokuyo)
+add_subdirectory(src/onboard)
 add_subdirectory(apps)
 add_subdirectory(tools)
 

@@ -20,7 +20,7 @@
 #include <unistd.h>
 
 #include "flight.hpp"
-#include "onboard_chain.hpp"
+#include "slant/onboard_chain.hpp"
 #include "slant/hokuyo/parser.hpp"
 #include "slant/pipeline.hpp"
 #include "slant/slog/reader.hpp"

@@ -18,7 +18,7 @@
 #include <memory>
 
 #include "flight.hpp"
-#include "onboard_chain.hpp"
+#include "slant/onboard_chain.hpp"
 #include "slant/hokuyo/parser.hpp"
 #include "slant/pipeline.hpp"
 

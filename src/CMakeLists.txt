@@ -20,6 +20,8 @@ slant_warnings(slant_core)
 
 add_subdirectory(slog)
 add_subdirectory(mavlink)
+add_subdirectory(cli)
+add_subdirectory(sim)
 
 # slant::config — the configuration file (toml++), shared by the daemon and the replay.
 add_library(slant_config config_file.cpp)

@@ -23,7 +23,7 @@
 
 #include <catch2/catch.hpp>
 
-#include "onboard_chain.hpp"
+#include "slant/onboard_chain.hpp"
 #include "slant/hokuyo/encoder.hpp"
 #include "slant/hokuyo/parser.hpp"
 #include "slant/mavlink/nav_decoder.hpp"

@@ -14,7 +14,7 @@
 #include <thread>
 
 #include "daemon.hpp"
-#include "onboard_chain.hpp"
+#include "slant/onboard_chain.hpp"
 #include "slant/emulator/emulator.hpp"
 #include "slant/sim/scenario.hpp"
 #include "slant/slog/reader.hpp"

@@ -6,7 +6,7 @@
 #include <string>
 #include <thread>
 
-#include "onboard_chain.hpp"
+#include "slant/onboard_chain.hpp"
 #include "slant/cli_parse.hpp"
 #include "slant/config_file.hpp"
 #include "slant/slog/reader.hpp"

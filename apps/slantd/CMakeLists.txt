@@ -14,11 +14,10 @@ target_link_libraries(slant_daemon PUBLIC slant::onboard slant::slog slant::mavl
 slant_warnings(slant_daemon)
 
 add_executable(slantd main.cpp)
-target_link_libraries(slantd PRIVATE slant_daemon slant::sim slant_cli)
+# --sim reads the scenario's mount and sensor (slant::scenario, not the world
+# model) and starts slant-emulator, a program of its own installed beside slantd.
+target_link_libraries(slantd PRIVATE slant_daemon slant::scenario slant_cli)
 slant_warnings(slantd)
-# --sim starts slant-emulator from slantd's own directory (tools/ is configured
-# after apps/, so the dependency is named, not tested with if(TARGET)).
-add_dependencies(slantd slant-emulator)
 
 # make install: the daemon, its default configuration and a systemd unit. The
 # unit names the paths of the prefix installed to (also `cmake --install --prefix`),

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-#include "onboard_chain.hpp"
+#include "slant/onboard_chain.hpp"
 #include "outputs.hpp"
 #include "recorder.hpp"
 #include "scanner_link.hpp"

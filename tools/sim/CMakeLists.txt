@@ -1,17 +1,4 @@
-# slant::sim — scenario loader, scene, flight and sensor model (no I/O beyond the
-# scenario file); slant-sim — scenario -> .slog recording + truth CSV.
-add_library(slant_sim
-  src/scenario.cpp
-  src/random.cpp
-  src/world.cpp
-  src/trajectory.cpp
-  src/simulator.cpp)
-add_library(slant::sim ALIAS slant_sim)
-target_include_directories(slant_sim PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
-target_link_libraries(slant_sim PUBLIC Eigen3::Eigen PRIVATE tomlplusplus::tomlplusplus)
-slant_warnings(slant_sim)
+# slant-sim — scenario -> .slog recording + truth CSV (the library: src/sim/).
 
 # The program needs the SCIP encoder, the recording writer and the MAVLink
 # encoders; it is built once those libraries exist.

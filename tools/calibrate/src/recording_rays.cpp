@@ -5,7 +5,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "onboard_chain.hpp"  // nav_decoder_config: the navigation accepted as onboard
+#include "slant/onboard_chain.hpp"  // nav_decoder_config: the navigation accepted as onboard
 #include "slant/hokuyo/parser.hpp"
 #include "slant/mavlink/nav_decoder.hpp"
 #include "slant/nav_buffer.hpp"

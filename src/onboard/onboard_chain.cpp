@@ -1,4 +1,4 @@
-#include "onboard_chain.hpp"
+#include "slant/onboard_chain.hpp"
 
 #include <cmath>
 #include <stdexcept>
