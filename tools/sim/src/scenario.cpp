@@ -137,6 +137,9 @@ void read_ground(Reader& r, const toml::table& t, GroundSpec& g) {
     if (k == "slope_deg") g.slope_deg = r.number(v, key);
     else if (k == "slope_dir_deg") g.slope_dir_deg = r.number(v, key);
     else if (k == "roughness_m") g.roughness_m = r.number(v, key);
+    else if (k == "reflectivity") g.reflectivity = r.number(v, key);
+    else if (k == "grass_height_m") g.grass_height_m = r.number(v, key);
+    else if (k == "grass_density_per_m") g.grass_density_per_m = r.number(v, key);
     else if (k == "platform") {
       r.remember(key, v);
       const toml::array* a = v.as_array();
@@ -170,6 +173,13 @@ void read_sensor(Reader& r, const toml::table& t, SensorSpec& s) {
     else if (k == "min_range_m") s.min_range_m = r.number(v, key);
     else if (k == "dropout") s.dropout = r.number(v, key);
     else if (k == "clock_drift_ppm") s.clock_drift_ppm = r.number(v, key);
+    else if (k == "mixed_pixel_prob") s.mixed_pixel_prob = r.number(v, key);
+    else if (k == "beam_width_deg") s.beam_width_deg = r.number(v, key);
+    else if (k == "detection_threshold") s.detection_threshold = r.number(v, key);
+    else if (k == "spurious_rate") s.spurious_rate = r.number(v, key);
+    else if (k == "spurious_max_range_m") s.spurious_max_range_m = r.number(v, key);
+    else if (k == "error_code_rate") s.error_code_rate = r.number(v, key);
+    else if (k == "usb_jitter_ms") s.usb_jitter_ms = r.number(v, key);
     else if (k == "timestamp_at") {
       const std::string at = r.string(v, key);
       if (at == "step0") s.timestamp_at = TimestampAt::kStep0;
@@ -188,6 +198,8 @@ void read_mount(Reader& r, const toml::table& t, MountSpec& m) {
     if (k == "kappa_deg") m.kappa_deg = r.number(v, key);
     else if (k == "lever_arm_m") m.lever_arm_m = r.vec<3>(v, key);
     else if (k == "upside_down") m.upside_down = r.boolean(v, key);
+    else if (k == "vibration_deg") m.vibration_deg = r.number(v, key);
+    else if (k == "vibration_hz") m.vibration_hz = r.number(v, key);
     else return false;
     return true;
   });
@@ -201,6 +213,8 @@ void read_nav(Reader& r, const toml::table& t, NavSpec& n) {
     else if (k == "attitude_bias_deg") n.attitude_bias_deg = r.vec<3>(v, key);
     else if (k == "position_sigma_m") n.position_sigma_m = r.number(v, key);
     else if (k == "latency_s") n.latency_s = r.number(v, key);
+    else if (k == "attitude_latency_s") n.attitude_latency_s = r.number(v, key);
+    else if (k == "time_jitter_ms") n.time_jitter_ms = r.number(v, key);
     else return false;
     return true;
   });
@@ -265,7 +279,7 @@ ObjectSpec read_object(Reader& r, const toml::table& t, std::size_t index) {
       {"base_m", true, true, false},   {"size", true, false, false},
       {"yaw_deg", true, false, false}, {"radius_m", false, true, true},
       {"height_m", false, true, false}, {"from", false, false, true},
-      {"to", false, false, true},
+      {"to", false, false, true},      {"reflectivity", true, true, true},
   };
   bool seen_center = false, seen_radius = false, seen_height = false, seen_from = false,
        seen_to = false;
@@ -298,6 +312,7 @@ ObjectSpec read_object(Reader& r, const toml::table& t, std::size_t index) {
     else if (k == "height_m") o.height_m = r.number(v, key), seen_height = true;
     else if (k == "from") o.from = r.vec<3>(v, key), seen_from = true;
     else if (k == "to") o.to = r.vec<3>(v, key), seen_to = true;
+    else if (k == "reflectivity") o.reflectivity = r.number(v, key);
   }
   const toml::source_region* region = &t.source();
   auto require = [&](bool seen, const char* key) {
@@ -387,6 +402,18 @@ void check(const Scenario& s, const std::string& file,
     fail("sensor.min_range_m", "must be below max_range_m");
   within(sn.dropout, 0.0, 1.0, "sensor.dropout");
   within(sn.clock_drift_ppm, -10000.0, 10000.0, "sensor.clock_drift_ppm");
+  within(sn.mixed_pixel_prob, 0.0, 1.0, "sensor.mixed_pixel_prob");
+  within(sn.beam_width_deg, 0.0, 5.0, "sensor.beam_width_deg");
+  within(sn.detection_threshold, 0.0, 100.0, "sensor.detection_threshold");
+  within(sn.spurious_rate, 0.0, 1.0, "sensor.spurious_rate");
+  within(sn.spurious_max_range_m, 0.2, 30.0, "sensor.spurious_max_range_m");
+  within(sn.error_code_rate, 0.0, 1.0, "sensor.error_code_rate");
+  within(sn.usb_jitter_ms, 0.0, 1000.0, "sensor.usb_jitter_ms");
+  within(s.ground.reflectivity, 0.0, 1.0, "ground.reflectivity");
+  within(s.ground.grass_height_m, 0.0, 2.0, "ground.grass_height_m");
+  positive(s.ground.grass_density_per_m, "ground.grass_density_per_m");
+  within(s.mount.vibration_deg, 0.0, 10.0, "mount.vibration_deg");
+  within(s.mount.vibration_hz, 0.1, 1000.0, "mount.vibration_hz");
 
   within(s.mount.kappa_deg, -90.0, 90.0, "mount.kappa_deg");
   for (double v : s.mount.lever_arm_m)
@@ -401,6 +428,8 @@ void check(const Scenario& s, const std::string& file,
       fail("nav.attitude_bias_deg", "each component must be within [-45, 45] deg");
   within(s.nav.position_sigma_m, 0.0, 100.0, "nav.position_sigma_m");
   within(s.nav.latency_s, 0.0, 10.0, "nav.latency_s");
+  within(s.nav.attitude_latency_s, 0.0, 10.0, "nav.attitude_latency_s");
+  within(s.nav.time_jitter_ms, 0.0, 1000.0, "nav.time_jitter_ms");
 
   const FlightSpec& f = s.flight;
   positive(f.speed_mps, "flight.speed_mps");
@@ -430,6 +459,7 @@ void check(const Scenario& s, const std::string& file,
   for (std::size_t i = 0; i < s.objects.size(); ++i) {
     const ObjectSpec& o = s.objects[i];
     const std::string p = "object[" + std::to_string(i) + "].";
+    within(o.reflectivity, 0.0, 1.0, p + "reflectivity");
     switch (o.kind) {
       case ObjectKind::kBox:
         for (double v : o.center)

@@ -14,6 +14,19 @@ constexpr double kDegToRad = kPi / 180.0;
 constexpr double kRadToDeg = 180.0 / kPi;
 constexpr std::uint64_t kRangeStream = 1;
 constexpr std::uint64_t kNavStream = 2;
+constexpr std::uint64_t kEffectStream = 3;
+constexpr std::uint64_t kNavJitterStream = 4;
+constexpr std::uint64_t kUsbStream = 5;
+// A beam straddles a depth edge when its two edges meet different surfaces
+// this far apart in range (less is the same surface, for the range it gives).
+constexpr double kMixedMinGap_m = 0.10;
+// The return model: signal = reflectivity * |cos incidence| * (10 m / range)^2,
+// the ME intensity this many counts per unit of signal (UTM-30LX: a few
+// thousand for a white wall at 10 m).
+constexpr double kSignalRange_m = 10.0;
+constexpr double kIntensityPerSignal = 4000.0;
+constexpr double kMaxIntensity = 262143.0;  // 18 bits (three SCIP characters)
+constexpr double kMinGrassSine = 0.02;      // grazing rays see at most 50 canopy heights of grass
 constexpr int kRearCentreSteps = 180;  // rear centre is 45 deg = 180 steps before step 0
 constexpr std::uint32_t kCounterMask = 0xFFFFFF;
 // Within a sweep the attitude is interpolated (normalised lerp of quaternions)
@@ -24,6 +37,20 @@ Eigen::Quaterniond attitude_quaternion(double roll, double pitch, double yaw) {
   return Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
                             Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
                             Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()));
+}
+
+// A uniform draw in (0, 1] that depends only on (seed, stream, index).
+double hashed_uniform(std::uint64_t seed, std::uint64_t stream, std::int64_t index) {
+  std::uint64_t z = seed ^ (stream * 0xD1B54A32D192ED03ULL) ^
+                    (static_cast<std::uint64_t>(index) * 0x9E3779B97F4A7C15ULL);
+  for (int i = 0; i < 2; ++i) {  // splitmix64 finaliser, twice
+    z ^= z >> 30;
+    z *= 0xBF58476D1CE4E5B9ULL;
+    z ^= z >> 27;
+    z *= 0x94D049BB133111EBULL;
+    z ^= z >> 31;
+  }
+  return (static_cast<double>(z >> 11) + 1.0) * 0x1.0p-53;
 }
 
 double wrap_pi(double a) {
@@ -45,7 +72,9 @@ Simulator::Simulator(const Scenario& s)
       world_(scenario_),
       trajectory_(scenario_.flight, scenario_.duration_s),
       range_rng_(scenario_.seed, kRangeStream),
-      nav_rng_(scenario_.seed, kNavStream) {
+      nav_rng_(scenario_.seed, kNavStream),
+      effect_rng_(scenario_.seed, kEffectStream),
+      nav_jitter_rng_(scenario_.seed, kNavJitterStream) {
   const SensorSpec& sn = scenario_.sensor;
   turn_period_s_ = 1.0 / (sn.rate_hz * (1.0 + sn.clock_drift_ppm * 1e-6));
   latency_ns_ = std::llround(scenario_.nav.latency_s * 1e9);
@@ -58,6 +87,12 @@ Simulator::Simulator(const Scenario& s)
     ray_body_[static_cast<std::size_t>(k)] =
         Eigen::Vector3d(std::cos(alpha) * std::cos(kappa), lateral_sign * std::sin(alpha),
                         std::cos(alpha) * std::sin(kappa));
+    const double half_beam = 0.5 * sn.beam_width_deg * kDegToRad;
+    const double lo = alpha - half_beam, hi = alpha + half_beam;
+    ray_lo_body_[static_cast<std::size_t>(k)] =
+        Eigen::Vector3d(std::cos(lo) * std::cos(kappa), lateral_sign * std::sin(lo), std::cos(lo) * std::sin(kappa));
+    ray_hi_body_[static_cast<std::size_t>(k)] =
+        Eigen::Vector3d(std::cos(hi) * std::cos(kappa), lateral_sign * std::sin(hi), std::cos(hi) * std::sin(kappa));
   }
   const auto& arm = scenario_.mount.lever_arm_m;
   lever_arm_body_ = Eigen::Vector3d(arm[0], arm[1], arm[2]);
@@ -90,7 +125,21 @@ std::int64_t Simulator::scan_step0_ns(std::int64_t index) const {
 std::int64_t Simulator::scan_last_byte_ns(std::int64_t index) const {
   const double sweep_s =
       (scenario_.sensor.last_step + 1) * turn_period_s_ / slant::kStepsPerTurn;
-  return scan_step0_ns(index) + std::llround(sweep_s * 1e9) + kTransferNs;
+  return scan_step0_ns(index) + std::llround(sweep_s * 1e9) + kTransferNs + usb_delay_ns(index);
+}
+
+std::int64_t Simulator::usb_delay_ns(std::int64_t index) const {
+  const double mean_ms = scenario_.sensor.usb_jitter_ms;
+  if (mean_ms <= 0.0) return 0;
+  const double u = hashed_uniform(scenario_.seed, kUsbStream, index);
+  return std::llround(-std::log(u) * mean_ms * 1e6);
+}
+
+void Simulator::scanner_vibration(double t_s, double& roll_rad, double& pitch_rad) const {
+  const double a = scenario_.mount.vibration_deg * kDegToRad;
+  const double w = 2.0 * kPi * scenario_.mount.vibration_hz;
+  roll_rad = a * std::sin(w * t_s);
+  pitch_rad = a * std::cos(w * t_s);  // a quarter turn apart: the scanner wobbles on a cone
 }
 
 std::int64_t Simulator::nav_valid_ns(std::int64_t index) const {
@@ -164,7 +213,12 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
   std::fill(out.range_mm.begin(), out.range_mm.end(), no_object);
   std::fill(out.hit.begin(), out.hit.end(), World::kHitNothing);
 
+  std::fill(out.intensity.begin(), out.intensity.end(), 0u);
+  const bool vibrate = scenario_.mount.vibration_deg > 0.0;
+  const GroundSpec& gs = scenario_.ground;
+
   for (int k = sn.first_step; k <= sn.last_step; ++k) {
+    const auto ks = static_cast<std::size_t>(k);
     const double t_s = step_time(k);
     Eigen::Quaterniond q;
     if (interpolate) {
@@ -178,21 +232,82 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
     }
     const Eigen::Matrix3d R_ned_body = q.toRotationMatrix();
     const Eigen::Vector3d origin = trajectory_.position(t_s) + R_ned_body * lever_arm_body_;
-    const Eigen::Vector3d dir = R_ned_body * ray_body_[static_cast<std::size_t>(k)];
+    Eigen::Matrix3d R_ray = R_ned_body;  // the scanner, vibrating on the body
+    if (vibrate) {
+      double vr, vp;
+      scanner_vibration(t_s, vr, vp);
+      R_ray = R_ned_body * (Eigen::AngleAxisd(vp, Eigen::Vector3d::UnitY()) *
+                            Eigen::AngleAxisd(vr, Eigen::Vector3d::UnitX())).toRotationMatrix();
+    }
+    const Eigen::Vector3d dir = R_ray * ray_body_[ks];
     int hit = World::kHitNothing;
-    const double dist_m = world_.cast(origin, dir, t_max_m, active, active_count, &hit);
+    double dist_m = world_.cast(origin, dir, t_max_m, active, active_count, &hit);
+
+    // A beam whose edges meet two different surfaces at a depth edge returns,
+    // now and then, a range between them (the veil around pillars and flags).
+    bool mixed = false;
+    double far_m = dist_m;
+    if (dist_m != kNoHit && sn.mixed_pixel_prob > 0.0) {
+      int hit_lo = World::kHitNothing, hit_hi = World::kHitNothing;
+      const double d_lo = world_.cast(origin, R_ray * ray_lo_body_[ks], t_max_m, active, active_count, &hit_lo);
+      const double d_hi = world_.cast(origin, R_ray * ray_hi_body_[ks], t_max_m, active, active_count, &hit_hi);
+      if (d_lo != kNoHit && d_hi != kNoHit && hit_lo != hit_hi &&
+          std::abs(d_lo - d_hi) > kMixedMinGap_m && effect_rng_.uniform() < sn.mixed_pixel_prob) {
+        const double near_m = std::min(d_lo, d_hi);
+        far_m = std::max(d_lo, d_hi);
+        dist_m = near_m + (0.1 + 0.8 * effect_rng_.uniform()) * (far_m - near_m);
+        mixed = true;
+      }
+    }
+    // Grass over the soil: the beam is stopped somewhere in the canopy it
+    // crosses, or reaches the soil (the truth height is to the soil).
+    if (dist_m != kNoHit && !mixed && hit == World::kHitGround && gs.grass_height_m > 0.0) {
+      const Eigen::Vector3d soil = origin + dist_m * dir;
+      const double sine = std::max(kMinGrassSine, std::abs(dir.dot(world_.normal_at(hit, soil))));
+      const double path_m = gs.grass_height_m / sine;
+      const double depth_m = -std::log(1.0 - effect_rng_.uniform()) / gs.grass_density_per_m;
+      if (depth_m < path_m) dist_m = std::max(0.0, dist_m - (path_m - depth_m));
+    }
+    // Return probability from range, incidence and reflectivity.
+    bool lost = false;
+    double signal = 0.0;
+    if (dist_m != kNoHit && sn.detection_threshold > 0.0) {
+      double cos_inc = 0.5, refl = 0.5 * world_.reflectivity(hit);  // a mixed pixel: half the beam
+      if (!mixed) {
+        cos_inc = std::abs(dir.dot(world_.normal_at(hit, origin + dist_m * dir)));
+        refl = world_.reflectivity(hit);
+      }
+      const double r = std::max(dist_m, 1.0);
+      signal = refl * cos_inc * (kSignalRange_m / r) * (kSignalRange_m / r);
+      lost = effect_rng_.uniform() >= 1.0 - std::exp(-signal / sn.detection_threshold);
+    }
     std::uint32_t value = no_object;
     if (dist_m != kNoHit) {
       const bool dropped = sn.dropout > 0.0 && range_rng_.uniform() < sn.dropout;
       const double noisy_mm = (dist_m + sn.range_sigma_m * range_rng_.normal()) * 1000.0;
       const double mm = std::nearbyint(noisy_mm);
-      if (dropped || mm > max_range_mm) value = no_object;
+      if (dropped || lost || mm > max_range_mm) value = no_object;
       else if (mm < min_range_mm || mm <= 5.0) value = too_near;  // 1..5 are codes
       else value = static_cast<std::uint32_t>(mm);
-      if (value > too_near && hit >= 0) ++object_hits_[static_cast<std::size_t>(hit)];
-      if (value > too_near) out.hit[static_cast<std::size_t>(k)] = hit;
+      if (value > too_near && hit >= 0 && !mixed) ++object_hits_[static_cast<std::size_t>(hit)];
+      if (value > too_near) out.hit[ks] = mixed ? World::kHitMixed : hit;
+      if (value > too_near && sn.detection_threshold > 0.0)
+        out.intensity[ks] = static_cast<std::uint32_t>(std::min(kMaxIntensity, std::round(kIntensityPerSignal * signal)));
     }
-    out.range_mm[static_cast<std::size_t>(k)] = value;
+    // Dust, debris, rain: a short return from nothing that is there.
+    if (sn.spurious_rate > 0.0 && effect_rng_.uniform() < sn.spurious_rate) {
+      const double r_m = 0.1 + effect_rng_.uniform() * (sn.spurious_max_range_m - 0.1);
+      value = std::max<std::uint32_t>(static_cast<std::uint32_t>(std::lround(r_m * 1000.0)), too_near + 4);
+      out.hit[ks] = World::kHitSpurious;
+      if (sn.detection_threshold > 0.0) out.intensity[ks] = static_cast<std::uint32_t>(50.0 + 200.0 * effect_rng_.uniform());
+    }
+    // The sensor's own code for a step it could not measure.
+    if (sn.error_code_rate > 0.0 && effect_rng_.uniform() < sn.error_code_rate) {
+      value = static_cast<std::uint32_t>(slant::RangeCode::kMeasurementError);
+      out.hit[ks] = World::kHitNothing;
+      out.intensity[ks] = 0;
+    }
+    out.range_mm[ks] = value;
   }
 }
 
@@ -201,8 +316,14 @@ void Simulator::make_nav(std::int64_t index, SimNav& out) {
   const std::int64_t t_valid_ns = nav_valid_ns(index);
   out.t_arrival_ns = t_valid_ns + latency_ns_;
   out.time_boot_ms = static_cast<std::uint32_t>(t_valid_ns / 1'000'000);
-  const TruePose pose =
-      trajectory_.at(static_cast<double>(t_valid_ns - kFlightStartNs) * 1e-9);
+  const double t_flight_s = static_cast<double>(t_valid_ns - kFlightStartNs) * 1e-9;
+  TruePose pose = trajectory_.at(t_flight_s);
+  if (n.attitude_latency_s > 0.0)  // the attitude sent is older than its stamp says
+    trajectory_.attitude(t_flight_s - n.attitude_latency_s, pose.roll_rad, pose.pitch_rad, pose.yaw_rad);
+  if (n.time_jitter_ms > 0.0) {
+    const double ms = static_cast<double>(t_valid_ns) * 1e-6 + n.time_jitter_ms * nav_jitter_rng_.normal();
+    out.time_boot_ms = static_cast<std::uint32_t>(std::max(0.0, std::nearbyint(ms)));
+  }
   // Always six draws, so the stream stays aligned whatever the sigmas are.
   const double att_sigma = n.attitude_sigma_deg * kDegToRad;
   const double roll_noise = att_sigma * nav_rng_.normal();

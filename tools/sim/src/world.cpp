@@ -314,11 +314,12 @@ double intersect_capsule(const Primitive& p, const Eigen::Vector3d& o, const Eig
   return best;
 }
 
-World::World(const Scenario& s) : ground_(s.ground, s.seed) {
+World::World(const Scenario& s) : ground_(s.ground, s.seed), ground_reflectivity_(s.ground.reflectivity) {
   primitives_.reserve(s.objects.size());
   for (const ObjectSpec& o : s.objects) {
     Primitive p;
     p.kind = o.kind;
+    p.reflectivity = o.reflectivity;
     if (o.kind == ObjectKind::kWire) {
       p.a = Eigen::Vector3d(o.from[0], o.from[1], o.from[2]);
       const Eigen::Vector3d b(o.to[0], o.to[1], o.to[2]);
@@ -401,6 +402,38 @@ double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_
   }
   if (hit) *hit = what;
   return best <= t_max ? best : kNoHit;
+}
+
+Eigen::Vector3d World::normal_at(int hit, const Eigen::Vector3d& x) const {
+  if (hit < 0) {
+    // The ground: height up, so the surface is d = -h(n, e).
+    constexpr double kDelta = 0.05;
+    const double dh_dn = (ground_.height_m(x.x() + kDelta, x.y()) - ground_.height_m(x.x() - kDelta, x.y())) / (2.0 * kDelta);
+    const double dh_de = (ground_.height_m(x.x(), x.y() + kDelta) - ground_.height_m(x.x(), x.y() - kDelta)) / (2.0 * kDelta);
+    return Eigen::Vector3d(dh_dn, dh_de, 1.0).normalized();
+  }
+  const Primitive& p = primitives_[static_cast<std::size_t>(hit)];
+  if (p.kind == ObjectKind::kWire) {
+    const Eigen::Vector3d w = x - p.a;
+    const Eigen::Vector3d radial = w - w.dot(p.axis) * p.axis;
+    const double r = radial.norm();
+    return r > 1e-12 ? Eigen::Vector3d(radial / r) : Eigen::Vector3d(Eigen::Vector3d::UnitZ());
+  }
+  const double dn = x.x() - p.center_n, de = x.y() - p.center_e;
+  // How near the point is to the top or bottom cap vs the side (in metres).
+  const double to_cap = std::min(std::abs(x.z() - p.d_top), std::abs(x.z() - p.d_bottom));
+  if (p.kind == ObjectKind::kCylinder) {
+    const double r = std::hypot(dn, de);
+    if (to_cap < std::abs(r - p.radius) || r < 1e-12) return Eigen::Vector3d::UnitZ();
+    return Eigen::Vector3d(dn / r, de / r, 0.0);
+  }
+  // Box: the face the point is nearest to, in the box's own axes.
+  const double lx = p.cos_yaw * dn + p.sin_yaw * de;
+  const double ly = -p.sin_yaw * dn + p.cos_yaw * de;
+  const double to_x = std::abs(std::abs(lx) - p.half_x), to_y = std::abs(std::abs(ly) - p.half_y);
+  if (to_cap < to_x && to_cap < to_y) return Eigen::Vector3d::UnitZ();
+  if (to_x <= to_y) return Eigen::Vector3d(p.cos_yaw, p.sin_yaw, 0.0);
+  return Eigen::Vector3d(-p.sin_yaw, p.cos_yaw, 0.0);
 }
 
 double World::cast(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max,

@@ -41,6 +41,11 @@ struct GroundSpec {
   double slope_dir_deg = 0.0;  // direction of steepest ascent, from north, clockwise
   double roughness_m = 0.0;    // std of a smooth random height field
   std::vector<PlatformSpec> platforms;
+  // Effects of a real sensor over real ground (scenarios/scenario.md); the
+  // defaults leave them off.
+  double reflectivity = 0.3;          // of the soil and grass, for the return probability
+  double grass_height_m = 0.0;        // grass or crop over the soil (truth height is to the soil)
+  double grass_density_per_m = 20.0;  // extinction of the beam per metre of path in the grass
 };
 
 enum class TimestampAt { kStep0, kRear };
@@ -55,12 +60,22 @@ struct SensorSpec {
   double dropout = 0.0;
   TimestampAt timestamp_at = TimestampAt::kStep0;
   double clock_drift_ppm = 0.0;
+  // Effects of a real UTM-30LX (scenarios/scenario.md); the defaults leave them off.
+  double mixed_pixel_prob = 0.0;     // a beam straddling a depth edge returns a range between
+  double beam_width_deg = 0.25;      // angular footprint of the beam in the scan plane
+  double detection_threshold = 0.0;  // return probability 1 - exp(-signal / this); 0: always
+  double spurious_rate = 0.0;        // share of steps with a short spurious return (dust, debris)
+  double spurious_max_range_m = 2.0; // spurious returns lie between 0.1 m and this
+  double error_code_rate = 0.0;      // share of steps with code 3 (measurement error)
+  double usb_jitter_ms = 0.0;        // mean of an exponential extra delay of each scan's bytes
 };
 
 struct MountSpec {
   double kappa_deg = 12.0;
   std::array<double, 3> lever_arm_m{0.0, 0.0, 0.0};  // FRD
   bool upside_down = false;
+  double vibration_deg = 0.0;  // amplitude of the scanner's roll and pitch vibration (not in nav)
+  double vibration_hz = 23.0;  // its frequency (rotor)
 };
 
 struct NavSpec {
@@ -69,6 +84,8 @@ struct NavSpec {
   std::array<double, 3> attitude_bias_deg{0.0, 0.0, 0.0};  // roll, pitch, yaw
   double position_sigma_m = 0.0;
   double latency_s = 0.0;
+  double attitude_latency_s = 0.0;  // the attitude sent is this old at its validity time
+  double time_jitter_ms = 0.0;      // std of the error of time_boot_ms
 };
 
 struct FlightSpec {
@@ -101,6 +118,8 @@ struct ObjectSpec {
   // wire
   std::array<double, 3> from{0.0, 0.0, 0.0};  // n, e, d
   std::array<double, 3> to{0.0, 0.0, 0.0};
+  // all kinds: for the return probability and the intensity
+  double reflectivity = 0.8;
 };
 
 struct GateSpec {

@@ -29,8 +29,13 @@ struct SimScan {
   std::array<std::uint32_t, slant::kMaxSteps> range_mm;
   // What each step's return came from, as truth for classification: a scenario
   // object's index (scenario order), World::kHitGround, or World::kHitNothing
-  // where range_mm holds a code (no return, dropout, too near, beyond range).
+  // where range_mm holds a code (no return, dropout, too near, beyond range),
+  // World::kHitMixed for a mixed pixel at a depth edge, World::kHitSpurious for
+  // a spurious short return (sensor.mixed_pixel_prob, sensor.spurious_rate).
   std::array<std::int32_t, slant::kMaxSteps> hit;
+  // ME intensity of each step, from the return model (sensor.detection_threshold
+  // > 0); all 0 without it.
+  std::array<std::uint32_t, slant::kMaxSteps> intensity;
   TruthPose truth;  // true pose at the middle of the sweep; hag_m above the ground below
 };
 
@@ -79,6 +84,12 @@ class Simulator {
   const Eigen::Vector3d& ray_body(int step) const {
     return ray_body_[static_cast<std::size_t>(step)];
   }
+  // The scanner's vibration about the body's roll and pitch axes at flight time
+  // t_s (mount.vibration_deg at mount.vibration_hz): in the rays, not in the
+  // navigation nor in the truth pose.
+  void scanner_vibration(double t_s, double& roll_rad, double& pitch_rad) const;
+  // Extra delay of scan `index`'s bytes on the USB link (sensor.usb_jitter_ms).
+  std::int64_t usb_delay_ns(std::int64_t index) const;
 
  private:
   std::int64_t scan_step0_ns(std::int64_t index) const;
@@ -93,6 +104,9 @@ class Simulator {
   Trajectory trajectory_;
   Rng range_rng_;
   Rng nav_rng_;
+  Rng effect_rng_;      // the sensor's effects (mixed pixels, return model, spurious, grass)
+  Rng nav_jitter_rng_;  // the navigation's time stamp jitter
+  std::array<Eigen::Vector3d, slant::kMaxSteps> ray_lo_body_, ray_hi_body_;  // beam edges
   std::array<Eigen::Vector3d, slant::kMaxSteps> ray_body_;
   Eigen::Vector3d lever_arm_body_;
   std::vector<int> active_;  // primitives near the current scan; capacity fixed at start

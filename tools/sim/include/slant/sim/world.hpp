@@ -75,6 +75,7 @@ struct Primitive {
   Eigen::Vector3d a = Eigen::Vector3d::Zero();
   Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  // unit, from a toward b
   double length = 0.0;
+  double reflectivity = 0.8;
 };
 
 // Ray against one primitive: first t >= 0 (0 when the origin is inside), or kNoHit.
@@ -95,6 +96,10 @@ class World {
 
   static constexpr int kHitGround = -1;
   static constexpr int kHitNothing = -2;
+  // Truth of returns the simulated sensor makes up (SimScan::hit): a range
+  // between two surfaces at a depth edge, and a short return from nothing there.
+  static constexpr int kHitMixed = -3;
+  static constexpr int kHitSpurious = -4;
 
   // Nearest hit along origin + t*dir (|dir| = 1) for t in [0, t_max]: distance, or kNoHit.
   // Only the listed primitives are tested (see select_near); the ground always is.
@@ -105,6 +110,14 @@ class World {
   double cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir, double t_max,
               int* hit = nullptr) const;
 
+  // Unit normal of what `hit` names (a primitive index or kHitGround) at the
+  // point p on its surface; its sign is arbitrary.
+  Eigen::Vector3d normal_at(int hit, const Eigen::Vector3d& p) const;
+  // Reflectivity of what `hit` names (the ground's for kHitGround).
+  double reflectivity(int hit) const {
+    return hit >= 0 ? primitives_[static_cast<std::size_t>(hit)].reflectivity : ground_reflectivity_;
+  }
+
   // True height of a point above the ground directly below it (objects ignored).
   double height_above_ground_m(const Eigen::Vector3d& p_ned) const {
     return -p_ned.z() - ground_.height_m(p_ned.x(), p_ned.y());
@@ -114,6 +127,7 @@ class World {
   Ground ground_;
   std::vector<Primitive> primitives_;
   std::vector<int> all_;
+  double ground_reflectivity_ = 0.3;
 };
 
 }  // namespace slant::sim
