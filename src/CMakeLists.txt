@@ -10,6 +10,7 @@ add_library(slant_core
   nav_buffer.cpp
   terrain.cpp
   height_filter.cpp
+  scan_filter.cpp
   pipeline.cpp)
 add_library(slant::core ALIAS slant_core)
 target_include_directories(slant_core PUBLIC

@@ -153,10 +153,10 @@ void read_mount(Section& s, Mount& m, SelfHitMask* self_hit) {
 void apply_config(std::string_view text, const std::string& name, Config& c) {
   const toml::table root = parse(text, name);
   static const std::set<std::string> kTables = {"mount", "scanner", "links", "height", "terrain", "ground",
-                                                "boxes", "gate", "pipeline", "recording", "realtime"};
+                                                "boxes", "gate", "pipeline", "prefilter", "recording", "realtime"};
   for (const auto& [k, v] : root) {
     if (!kTables.count(std::string(k.str()))) {
-      throw ConfigError(where(name, v) + ": key '" + std::string(k.str()) + "': unknown key (tables: mount, scanner, links, height, terrain, ground, boxes, gate, pipeline, recording, realtime)");
+      throw ConfigError(where(name, v) + ": key '" + std::string(k.str()) + "': unknown key (tables: mount, scanner, links, height, terrain, ground, boxes, gate, pipeline, prefilter, recording, realtime)");
     }
   }
   PipelineConfig& p = c.pipeline;
@@ -293,6 +293,19 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     Section s(*t, "pipeline.", name);
     s.boolean("deskew", p.deskew);
     s.number("max_range_m", p.max_range_m, 0.1, 1000.0);
+    s.finish();
+  }
+  if (const toml::table* t = sub_table(root, "prefilter", name)) {
+    Section s(*t, "prefilter.", name);
+    ScanFilterConfig& f = p.prefilter;
+    s.boolean("enabled", f.enabled);
+    s.number("veil_max_angle_deg", f.veil_max_angle_deg, 0.0, 89.0);
+    s.number("spurious_min_jump_m", f.spurious_min_jump_m, 0.0, 100.0);
+    s.number("spurious_min_jump_rel", f.spurious_min_jump_rel, 0.0, 10.0);
+    s.integer("confirm_window_steps", f.confirm_window_steps, 0, 64);
+    s.number("confirm_range_m", f.confirm_range_m, 0.0, 100.0);
+    s.number("confirm_range_rel", f.confirm_range_rel, 0.0, 1.0);
+    s.integer("history_scans", f.history_scans, 0, ScanFilter::kMaxHistory);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "recording", name)) {
@@ -432,6 +445,15 @@ std::string to_toml(const Config& c) {
     << "\n[pipeline]\n"
     << "deskew = " << (p.deskew ? "true" : "false") << "\n"
     << "max_range_m = " << p.max_range_m << "\n"
+    << "\n[prefilter]\n"
+    << "enabled = " << (p.prefilter.enabled ? "true" : "false") << "\n"
+    << "veil_max_angle_deg = " << p.prefilter.veil_max_angle_deg << "\n"
+    << "spurious_min_jump_m = " << p.prefilter.spurious_min_jump_m << "\n"
+    << "spurious_min_jump_rel = " << p.prefilter.spurious_min_jump_rel << "\n"
+    << "confirm_window_steps = " << p.prefilter.confirm_window_steps << "\n"
+    << "confirm_range_m = " << p.prefilter.confirm_range_m << "\n"
+    << "confirm_range_rel = " << p.prefilter.confirm_range_rel << "\n"
+    << "history_scans = " << p.prefilter.history_scans << "\n"
     << "\n[recording]\n"
     << "path = " << str(c.recording.path) << "\n"
     << "fsync_interval_s = " << c.recording.fsync_interval_s << "\n"

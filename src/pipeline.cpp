@@ -71,6 +71,7 @@ ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
 Pipeline::Pipeline(const PipelineConfig& config)
     : config_(config),
       rays_(config.mount),
+      prefilter_(config.prefilter),
       height_(config.height),
       terrain_(config.terrain),
       height_filter_(config.height_filter),
@@ -80,7 +81,8 @@ Pipeline::Pipeline(const PipelineConfig& config)
       gate_(config.gate),
       tracker_(config.gate_tracker) {}
 
-const ScanResult& Pipeline::process(const Scan& scan, const NavBuffer& nav) {
+const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) {
+  const Scan& scan = prefilter_.apply(raw_scan);
   ScanResult& r = result_;
   r.scan_index = ++scans_;
   r.n_points = r.ground_points = r.obstacle_points = 0;

@@ -92,6 +92,7 @@ set_tests_properties(mavlink_interop_nav-in mavlink_interop_signed mavlink_inter
 
 # --- sim
 slant_test(test_sim LIBS slant::sim)
+slant_test(test_scan_filter LIBS slant::core slant::sim)
 if(TARGET slant-sim)
   slant_test(test_sim_cli LIBS slant::sim slant::slog slant::hokuyo slant::mavlink
     tomlplusplus::tomlplusplus)

@@ -83,3 +83,28 @@ TEST_CASE("recording meta sets the mount and ignores keys it does not know") {
   CHECK(m.kappa_rad * kRadToDeg == Approx(6.0));
   CHECK(m.lever_arm_body.z() == Approx(0.1));
 }
+
+TEST_CASE("the [prefilter] table sets the scan pre-filter and prints back") {
+  Config c;
+  CHECK(c.pipeline.prefilter.enabled);
+  apply_config("[prefilter]\nenabled = false\nveil_max_angle_deg = 12.5\nspurious_min_jump_m = 0.4\n"
+               "spurious_min_jump_rel = 0.2\nconfirm_window_steps = 5\nconfirm_range_m = 0.2\n"
+               "confirm_range_rel = 0.05\nhistory_scans = 3\n", "p.toml", c);
+  const slant::ScanFilterConfig& f = c.pipeline.prefilter;
+  CHECK_FALSE(f.enabled);
+  CHECK(f.veil_max_angle_deg == 12.5);
+  CHECK(f.spurious_min_jump_m == 0.4);
+  CHECK(f.spurious_min_jump_rel == 0.2);
+  CHECK(f.confirm_window_steps == 5);
+  CHECK(f.confirm_range_m == 0.2);
+  CHECK(f.confirm_range_rel == 0.05);
+  CHECK(f.history_scans == 3);
+  Config back;
+  apply_config(to_toml(c), "printed", back);
+  CHECK_FALSE(back.pipeline.prefilter.enabled);
+  CHECK(back.pipeline.prefilter.history_scans == 3);
+  CHECK(back.pipeline.prefilter.veil_max_angle_deg == 12.5);
+  Config bad;
+  CHECK_THROWS_WITH(apply_config("[prefilter]\nhistory_scans = 9\n", "p.toml", bad), Catch::Contains("history_scans"));
+  CHECK_THROWS_WITH(apply_config("[prefilter]\nveil = 3\n", "p.toml", bad), Catch::Contains("unknown key"));
+}

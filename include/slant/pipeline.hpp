@@ -14,6 +14,7 @@
 #include "slant/height_filter.hpp"
 #include "slant/nav_buffer.hpp"
 #include "slant/scan.hpp"
+#include "slant/scan_filter.hpp"
 #include "slant/terrain.hpp"
 
 namespace slant {
@@ -72,6 +73,8 @@ struct PipelineConfig {
   double range_sigma_m = 0.01;
   GateMethod gate_method = GateMethod::kTracker;
   GateTrackerConfig gate_tracker;
+  // Mixed pixels and spurious returns removed from each scan first ([prefilter]).
+  ScanFilterConfig prefilter;
 };
 
 enum class PointClass : std::uint8_t { kGround, kObstacle, kUnclassified };
@@ -119,6 +122,7 @@ class Pipeline {
 
   const ScanResult& result() const { return result_; }
   const BoxMerger& boxes() const { return boxes_; }
+  const ScanFilter& prefilter() const { return prefilter_; }
   // The gate of the flight so far: the paper's current best pair, or the
   // tracker's last reported gate (also once passed and no longer reported).
   ReportedGate flight_gate() const;
@@ -130,6 +134,7 @@ class Pipeline {
   void finish_height(ScanResult& r, HeightStatus status_override);
   void add_level_runs(ScanResult& r);
 
+  ScanFilter prefilter_;
   HeightEstimator height_;
   TerrainGrid terrain_;
   HeightFilter height_filter_;
