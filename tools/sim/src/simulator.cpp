@@ -20,6 +20,9 @@ constexpr std::uint64_t kUsbStream = 5;
 // A beam straddles a depth edge when its two edges meet different surfaces
 // this far apart in range (less is the same surface, for the range it gives).
 constexpr double kMixedMinGap_m = 0.10;
+// A mixed return within this of one of the two surfaces is, for the truth, a
+// (noisy) return of that surface; farther from both it is labelled kHitMixed.
+constexpr double kMixedTruthOffset_m = 0.20;
 // The return model: signal = reflectivity * |cos incidence| * (10 m / range)^2,
 // the ME intensity this many counts per unit of signal (UTM-30LX: a few
 // thousand for a white wall at 10 m).
@@ -246,17 +249,32 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
     // A beam whose edges meet two different surfaces at a depth edge returns,
     // now and then, a range between them (the veil around pillars and flags).
     bool mixed = false;
-    double far_m = dist_m;
     if (dist_m != kNoHit && sn.mixed_pixel_prob > 0.0) {
       int hit_lo = World::kHitNothing, hit_hi = World::kHitNothing;
       const double d_lo = world_.cast(origin, R_ray * ray_lo_body_[ks], t_max_m, active, active_count, &hit_lo);
       const double d_hi = world_.cast(origin, R_ray * ray_hi_body_[ks], t_max_m, active, active_count, &hit_hi);
-      if (d_lo != kNoHit && d_hi != kNoHit && hit_lo != hit_hi &&
+      // A wire fills too little of the beam to pull its range; it returns
+      // itself, when the beam's edge meets it, as often as it fills the footprint.
+      auto is_wire = [&](int h) {
+        return h >= 0 && world_.primitives()[static_cast<std::size_t>(h)].kind == ObjectKind::kWire;
+      };
+      const bool wire = is_wire(hit_lo) || is_wire(hit_hi);
+      if (wire && !is_wire(hit)) {
+        const int w = is_wire(hit_lo) && (!is_wire(hit_hi) || d_lo < d_hi) ? hit_lo : hit_hi;
+        const double d_w = w == hit_lo ? d_lo : d_hi;
+        const double fill = 2.0 * world_.primitives()[static_cast<std::size_t>(w)].radius /
+                            (std::max(d_w, 0.1) * sn.beam_width_deg * kDegToRad);
+        if (d_w < dist_m && effect_rng_.uniform() < std::min(1.0, 2.0 * fill)) {
+          dist_m = d_w;
+          hit = w;
+        }
+      }
+      if (d_lo != kNoHit && d_hi != kNoHit && hit_lo != hit_hi && !wire &&
           std::abs(d_lo - d_hi) > kMixedMinGap_m && effect_rng_.uniform() < sn.mixed_pixel_prob) {
-        const double near_m = std::min(d_lo, d_hi);
-        far_m = std::max(d_lo, d_hi);
+        const double near_m = std::min(d_lo, d_hi), far_m = std::max(d_lo, d_hi);
         dist_m = near_m + (0.1 + 0.8 * effect_rng_.uniform()) * (far_m - near_m);
-        mixed = true;
+        mixed = dist_m - near_m > kMixedTruthOffset_m && far_m - dist_m > kMixedTruthOffset_m;
+        if (!mixed) hit = dist_m - near_m < far_m - dist_m ? (d_lo < d_hi ? hit_lo : hit_hi) : (d_lo < d_hi ? hit_hi : hit_lo);
       }
     }
     // Grass over the soil: the beam is stopped somewhere in the canopy it
