@@ -992,3 +992,293 @@ TEST_CASE("truth: a hold at the first waypoint, then the legs; the hover turns a
   const double t_last = static_cast<double>(truth.size() - 1) * 0.025 + 0.009375;
   CHECK(last.yaw_deg == Approx(10.0 * (std::min(t_last, 12.75) - 9.75)).margin(0.3));
 }
+
+// ---------------------------------------------------------------- effects of a real sensor and airframe
+
+namespace {
+
+// Hovering at 3 m, nose north, for `seconds` (40 scans a second).
+Scenario hover_scenario(double seconds) {
+  Scenario s = quiet_scenario();
+  s.flight.waypoints = {{0.0, 0.0, -3.0}, {0.0, 0.0001, -3.0}};
+  s.flight.speed_mps = 0.0001;
+  s.flight.yaw_along_path = false;
+  s.duration_s = seconds;
+  return s;
+}
+
+}  // namespace
+
+TEST_CASE("scenario: the keys of the real sensor's effects are read, default off and checked") {
+  const Scenario d = parse_scenario("", "empty.toml");
+  CHECK(d.sensor.mixed_pixel_prob == 0.0);
+  CHECK(d.sensor.beam_width_deg == 0.25);
+  CHECK(d.sensor.detection_threshold == 0.0);
+  CHECK(d.sensor.spurious_rate == 0.0);
+  CHECK(d.sensor.spurious_max_range_m == 2.0);
+  CHECK(d.sensor.error_code_rate == 0.0);
+  CHECK(d.sensor.usb_jitter_ms == 0.0);
+  CHECK(d.ground.reflectivity == 0.3);
+  CHECK(d.ground.grass_height_m == 0.0);
+  CHECK(d.ground.grass_density_per_m == 20.0);
+  CHECK(d.mount.vibration_deg == 0.0);
+  CHECK(d.mount.vibration_hz == 23.0);
+  CHECK(d.nav.attitude_latency_s == 0.0);
+  CHECK(d.nav.time_jitter_ms == 0.0);
+  const Scenario s = parse_scenario(
+      "[sensor]\nmixed_pixel_prob = 0.5\nbeam_width_deg = 0.3\ndetection_threshold = 0.01\n"
+      "spurious_rate = 0.002\nspurious_max_range_m = 3.0\nerror_code_rate = 0.001\nusb_jitter_ms = 1.5\n"
+      "[ground]\nreflectivity = 0.2\ngrass_height_m = 0.05\ngrass_density_per_m = 30.0\n"
+      "[mount]\nvibration_deg = 0.3\nvibration_hz = 25.0\n"
+      "[nav]\nattitude_latency_s = 0.02\ntime_jitter_ms = 1.0\n"
+      "[[object]]\nkind = \"wire\"\nfrom = [0.0, 0.0, -1.0]\nto = [1.0, 0.0, -1.0]\nradius_m = 0.01\nreflectivity = 0.1\n",
+      "all.toml");
+  CHECK(s.sensor.mixed_pixel_prob == 0.5);
+  CHECK(s.sensor.beam_width_deg == 0.3);
+  CHECK(s.sensor.detection_threshold == 0.01);
+  CHECK(s.sensor.spurious_rate == 0.002);
+  CHECK(s.sensor.spurious_max_range_m == 3.0);
+  CHECK(s.sensor.error_code_rate == 0.001);
+  CHECK(s.sensor.usb_jitter_ms == 1.5);
+  CHECK(s.ground.reflectivity == 0.2);
+  CHECK(s.ground.grass_height_m == 0.05);
+  CHECK(s.ground.grass_density_per_m == 30.0);
+  CHECK(s.mount.vibration_deg == 0.3);
+  CHECK(s.mount.vibration_hz == 25.0);
+  CHECK(s.nav.attitude_latency_s == 0.02);
+  CHECK(s.nav.time_jitter_ms == 1.0);
+  CHECK(s.objects.at(0).reflectivity == 0.1);
+  CHECK_THAT(error_of("[sensor]\nmixed_pixel_prob = 1.5\n"), Contains("sensor.mixed_pixel_prob"));
+  CHECK_THAT(error_of("[ground]\ngrass_height_m = -0.1\n"), Contains("ground.grass_height_m"));
+  CHECK_THAT(error_of("[[object]]\nreflectivity = 2.0\n"), Contains("object[0].reflectivity"));
+  CHECK_THAT(error_of("[mount]\nvibration = 0.3\n"), Contains("unknown key"));
+}
+
+TEST_CASE("effects: mixed pixels at a pillar's edges lie between the pillar and the ground behind") {
+  Scenario s = hover_scenario(2.0);
+  s.sensor.mixed_pixel_prob = 1.0;
+  slant::sim::ObjectSpec pillar;  // 0.3 m wide, 8 m ahead: the ground behind is 14.4 m away
+  pillar.center = {8.0, 0.0};
+  pillar.size = {0.3, 0.3, 6.0};
+  s.objects.push_back(pillar);
+  int scans = 0, mixed = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++scans;
+        for (std::size_t k = 500; k <= 580; ++k) {
+          if (scan.hit[k] != World::kHitMixed) continue;
+          ++mixed;
+          CHECK(scan.range_mm[k] > 7850 + 200);   // the pillar face at 7.85 / cos(12 deg) ~ 8.0 m
+          CHECK(scan.range_mm[k] < 14430 - 200);  // the ground, 3 / sin(12 deg)
+          // Beside a pillar return on one side and a ground return on the other.
+          const bool pillar_near = scan.hit[k - 1] == 0 || scan.hit[k + 1] == 0;
+          const bool ground_near = scan.hit[k - 1] == World::kHitGround || scan.hit[k + 1] == World::kHitGround;
+          CHECK(pillar_near);
+          CHECK(ground_near);
+        }
+        // Off the edges nothing is mixed.
+        for (std::size_t k = 300; k < 500; ++k) CHECK(scan.hit[k] == World::kHitGround);
+      },
+      [](const SimNav&) {});
+  // Two edges a scan: at most two mixed pixels, about one in 0.8 of the beams
+  // across an edge is far enough from both surfaces to count (the draw in 0.1..0.9).
+  CHECK(mixed <= 2 * scans);
+  CHECK(mixed >= scans);
+  Scenario half = s;
+  half.sensor.mixed_pixel_prob = 0.5;
+  int mixed_half = 0;
+  run(
+      half,
+      [&](const SimScan& scan) {
+        for (std::size_t k = 500; k <= 580; ++k) mixed_half += scan.hit[k] == World::kHitMixed;
+      },
+      [](const SimNav&) {});
+  CHECK(static_cast<double>(mixed_half) / mixed == Approx(0.5).margin(0.12));
+}
+
+TEST_CASE("effects: the return probability follows range, incidence and reflectivity; intensities too") {
+  Scenario s = hover_scenario(20.0);  // 800 scans
+  s.sensor.detection_threshold = 0.02;
+  // The front ray meets flat ground 3 / sin 12 = 14.43 m ahead at 12 deg:
+  // signal 0.3 x sin 12 x (10 / 14.43)^2 = 0.0300, p = 1 - exp(-0.0300 / 0.02).
+  const double sig_front = 0.3 * std::sin(12.0 * kDeg) * std::pow(10.0 / (3.0 / std::sin(12.0 * kDeg)), 2.0);
+  // 50 deg to the side the ground is farther (22.4 m), the incidence as grazing.
+  const double a = 50.0 * kDeg;
+  const double r_side = 3.0 / (std::sin(12.0 * kDeg) * std::cos(a));
+  const double sig_side = 0.3 * (3.0 / r_side) * std::pow(10.0 / r_side, 2.0);
+  slant::sim::ObjectSpec white, dark;  // two walls face-on 10 m to the left, one dark
+  white.center = {5.0, -12.0};
+  white.size = {4.0, 0.2, 6.0};
+  white.reflectivity = 0.8;
+  dark = white;
+  dark.center = {-5.0, -12.0};
+  dark.reflectivity = 0.05;
+  s.objects = {white, dark};
+  int front = 0, side = 0, n = 0;
+  long intensity_sum = 0;
+  int white_hits = 0, dark_hits = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++n;
+        if (scan.range_mm[540] > 5) {
+          ++front;
+          intensity_sum += scan.intensity[540];
+        }
+        side += scan.range_mm[540 - 200] > 5;  // 50 deg to the right: ground only
+        for (std::size_t k = 0; k < 1081; ++k) {
+          white_hits += scan.hit[k] == 0;
+          dark_hits += scan.hit[k] == 1;
+        }
+      },
+      [](const SimNav&) {});
+  CHECK(static_cast<double>(front) / n == Approx(1.0 - std::exp(-sig_front / 0.02)).margin(0.04));
+  CHECK(static_cast<double>(side) / n == Approx(1.0 - std::exp(-sig_side / 0.02)).margin(0.04));
+  CHECK(side < front);
+  CHECK(static_cast<double>(intensity_sum) / front == Approx(4000.0 * sig_front).margin(1.0));
+  // The same wall, dark, returns less often.
+  CHECK(dark_hits < 0.8 * white_hits);
+  CHECK(white_hits > 0);
+}
+
+TEST_CASE("effects: spurious short returns and error codes at the asked rates, labelled") {
+  Scenario s = hover_scenario(5.0);
+  s.sensor.spurious_rate = 0.01;
+  s.sensor.spurious_max_range_m = 2.0;
+  s.sensor.error_code_rate = 0.005;
+  long steps = 0, spurious = 0, codes = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        for (std::size_t k = 0; k < 1081; ++k) {
+          ++steps;
+          if (scan.hit[k] == World::kHitSpurious) {
+            ++spurious;
+            CHECK(scan.range_mm[k] >= 100);
+            CHECK(scan.range_mm[k] <= 2000);
+          }
+          codes += scan.range_mm[k] == 3;
+        }
+      },
+      [](const SimNav&) {});
+  // Spurious steps later hit by an error code lose their label: 0.01 x 0.995.
+  CHECK(static_cast<double>(spurious) / static_cast<double>(steps) == Approx(0.01 * 0.995).margin(0.001));
+  CHECK(static_cast<double>(codes) / static_cast<double>(steps) == Approx(0.005).margin(0.0007));
+}
+
+TEST_CASE("effects: grass stops the beam in the canopy as often as its density says") {
+  Scenario s = hover_scenario(10.0);
+  s.ground.grass_height_m = 0.10;
+  s.ground.grass_density_per_m = 5.0;
+  // Front ray: 12 deg onto the ground, 0.481 m of path in the grass; the
+  // return's height above the soil is h - min(depth, path) sin 12.
+  const double sine = std::sin(12.0 * kDeg);
+  const double path = 0.10 / sine;
+  const double mean_depth = (1.0 - std::exp(-5.0 * path)) / 5.0;
+  const double soil_mm = 3000.0 / sine;
+  double sum_h = 0.0;
+  int n = 0, soil = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        const double h = 3.0 - scan.range_mm[540] * 1e-3 * sine;  // above the soil
+        CHECK(h >= -0.001);
+        CHECK(h <= 0.10 + 0.001);
+        CHECK(scan.hit[540] == World::kHitGround);
+        sum_h += h;
+        soil += std::abs(scan.range_mm[540] - soil_mm) < 1.0;
+        ++n;
+      },
+      [](const SimNav&) {});
+  CHECK(sum_h / n == Approx(0.10 - mean_depth * sine).margin(0.004));
+  CHECK(static_cast<double>(soil) / n == Approx(std::exp(-5.0 * path)).margin(0.04));
+}
+
+TEST_CASE("effects: the scanner vibrates at the asked amplitude and frequency; the navigation does not see it") {
+  Scenario s = hover_scenario(2.0);
+  s.mount.vibration_deg = 0.3;
+  s.mount.vibration_hz = 23.0;
+  Simulator sim(s);
+  double max_roll = 0.0, max_pitch = 0.0;
+  int crossings = 0;
+  double last = 0.0;
+  for (int i = 0; i <= 10000; ++i) {  // 1 s at 10 kHz
+    double r, p;
+    sim.scanner_vibration(i * 1e-4, r, p);
+    max_roll = std::max(max_roll, std::abs(r));
+    max_pitch = std::max(max_pitch, std::abs(p));
+    if (i > 0 && (r > 0.0) != (last > 0.0)) ++crossings;
+    last = r;
+  }
+  CHECK(max_roll / kDeg == Approx(0.3).epsilon(0.01));
+  CHECK(max_pitch / kDeg == Approx(0.3).epsilon(0.01));
+  CHECK(crossings == 46);  // two a period
+  // The front ray's range swings with the scanner's pitch: 3 / sin(12 +- 0.3 deg).
+  std::uint32_t lo = 1u << 30, hi = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        lo = std::min(lo, scan.range_mm[540]);
+        hi = std::max(hi, scan.range_mm[540]);
+      },
+      [&](const SimNav& nav) {
+        CHECK(nav.roll_rad == 0.0);
+        CHECK(nav.pitch_rad == 0.0);
+      });
+  CHECK(lo >= 3000.0 / std::sin(12.3 * kDeg) - 2.0);
+  CHECK(hi <= 3000.0 / std::sin(11.7 * kDeg) + 2.0);
+  CHECK(hi - lo > 500);
+}
+
+TEST_CASE("effects: late attitude, time stamp jitter of the navigation and USB delay of the scans") {
+  Scenario s = quiet_scenario();
+  s.flight.waypoints = {{0.0, 0.0, -3.0}, {50.0, 0.0, -3.0}};  // 10 s
+  s.flight.sway_deg = 5.0;
+  s.flight.sway_period_s = 1.0;
+  s.nav.attitude_latency_s = 0.02;
+  s.nav.time_jitter_ms = 2.0;
+  s.sensor.usb_jitter_ms = 1.5;
+  Simulator sim(s);
+  Scenario ideal = s;
+  ideal.nav.time_jitter_ms = 0.0;
+  ideal.nav.attitude_latency_s = 0.0;
+  std::vector<SimNav> ideal_navs;
+  run(ideal, [](const SimScan&) {}, [&](const SimNav& nav) { ideal_navs.push_back(nav); });
+  std::size_t i = 0;
+  double sum_dt = 0.0, sum_dt2 = 0.0;
+  run(
+      s, [](const SimScan&) {},
+      [&](const SimNav& nav) {
+        REQUIRE(i < ideal_navs.size());
+        const SimNav& truth = ideal_navs[i++];
+        // The attitude is the one 20 ms before the (true) validity time.
+        const double t_valid_s = (truth.time_boot_ms - 100) * 1e-3;
+        double r, p, y;
+        sim.trajectory().attitude(t_valid_s - 0.02, r, p, y);
+        CHECK(nav.roll_rad == Approx(r).margin(1e-12));
+        CHECK(nav.pitch_rad == Approx(p).margin(1e-12));
+        CHECK(nav.t_arrival_ns == truth.t_arrival_ns);
+        const double dt = static_cast<double>(nav.time_boot_ms) - static_cast<double>(truth.time_boot_ms);
+        sum_dt += dt;
+        sum_dt2 += dt * dt;
+      });
+  const double n = static_cast<double>(i);
+  REQUIRE(n > 400);
+  CHECK(sum_dt / n == Approx(0.0).margin(0.3));
+  CHECK(std::sqrt(sum_dt2 / n) == Approx(std::sqrt(4.0 + 1.0 / 12.0)).epsilon(0.12));  // + rounding to ms
+  // Scans: the extra delay of the last byte is exponential with mean 1.5 ms.
+  double sum_delay = 0.0;
+  int scans = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        const double base_ns = 1081.0 / 1440.0 * 25e6 + 1e6;
+        const double delay_ms = (static_cast<double>(scan.t_last_byte_ns - scan.t_step0_ns) - base_ns) * 1e-6;
+        CHECK(delay_ms > -0.001);
+        sum_delay += delay_ms;
+        ++scans;
+      },
+      [](const SimNav&) {});
+  CHECK(sum_delay / scans == Approx(1.5).epsilon(0.2));
+}
