@@ -1,5 +1,6 @@
 // The emulated UTM-30LX answers SCIP 2.0 as the real one does (model level, no
 // I/O), and --faults specs parse.
+#include <array>
 #include <string>
 #include <vector>
 
@@ -242,6 +243,18 @@ TEST_CASE("emulator model: cluster, skip interval, ME intensities, MS 12-bit val
   CHECK(h.scans[2].has_intensity);
   CHECK(h.scans[2].count == 101);
   CHECK(h.scans[2].intensity[0] > 0);
+  // The simulator's intensities, where it gives them, are sent as they are.
+  std::array<std::uint32_t, slant::kMaxSteps> given{};
+  given[100] = 1234;
+  given[101] = 77;
+  h.send("QT\nME0100020001001\n", 250'000'000);
+  m.sweep(275'000'000, r.data(), nullptr, given.data());
+  h.drain();
+  REQUIRE(h.scans.size() == 4);
+  CHECK(h.scans[3].intensity[0] == 1234);
+  CHECK(h.scans[3].intensity[1] == 77);
+  CHECK(h.scans[3].intensity[2] == 0);
+  h.scans.pop_back();
   r[300] = 20000;
   h.send("QT\nMS0300030001000\n", 300'000'000);
   m.sweep(325'000'000, r.data());

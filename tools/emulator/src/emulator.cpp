@@ -553,7 +553,8 @@ void Emulator::run(const std::atomic<bool>& stop, double duration_s) {
       if (m.kind == sim::Simulator::Event::kScan) {
         SentScan s;
         if (!m.unplugged && !hung &&
-            m.model->sweep(m.loop_offset_ns + m.scan.t_step0_ns, m.scan.range_mm.data(), &s)) {
+            m.model->sweep(m.loop_offset_ns + m.scan.t_step0_ns, m.scan.range_mm.data(), &s,
+                           m.cfg.scenario.sensor.detection_threshold > 0.0 ? m.scan.intensity.data() : nullptr)) {
           m.record(s);
         } else {
           std::lock_guard<std::mutex> lock(m.mu);

@@ -313,7 +313,8 @@ void SensorModel::scan_command(std::string_view line, std::string_view body, std
   reply(line, "00");
 }
 
-bool SensorModel::sweep(std::int64_t t_step0_ns, const std::uint32_t* range_mm, SentScan* sent) {
+bool SensorModel::sweep(std::int64_t t_step0_ns, const std::uint32_t* range_mm, SentScan* sent,
+                        const std::uint32_t* intensity) {
   const bool single = single_pending_ && t_step0_ns >= stream_start_ns_;
   if (!single && (!streaming_ || stalled_ || t_step0_ns < stream_start_ns_)) return false;
   if (!single) {
@@ -341,16 +342,18 @@ bool SensorModel::sweep(std::int64_t t_step0_ns, const std::uint32_t* range_mm, 
     const int s0 = first_ + i * cluster_;
     const int s1 = std::min(last_, s0 + cluster_ - 1);
     std::uint32_t v = range_mm[s0];
+    int from = s0;  // the step whose value is sent
     for (int s = s0; s <= s1; ++s) {
       const std::uint32_t r = range_mm[s];
       const bool valid = static_cast<int>(r) >= cfg_.params.dmin_mm;
       const bool have_valid = static_cast<int>(v) >= cfg_.params.dmin_mm;
-      if (valid && (!have_valid || r < v)) v = r;
+      if (valid && (!have_valid || r < v)) v = r, from = s;
     }
     if (kind_ == 'S') v = std::min<std::uint32_t>(v, hokuyo::max_encodable(2));
     const auto k = static_cast<std::size_t>(i);
     values_[k] = v;
-    intensity_[k] = intensity_of(v, cfg_.params.dmin_mm);
+    intensity_[k] = intensity ? (static_cast<int>(v) >= cfg_.params.dmin_mm ? std::min<std::uint32_t>(intensity[from], hokuyo::max_encodable(3)) : 0u)
+                              : intensity_of(v, cfg_.params.dmin_mm);
     sum += v;
     if (s0 <= kFrontStep && kFrontStep <= s1) front = v;
   }

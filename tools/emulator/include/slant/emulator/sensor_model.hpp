@@ -66,8 +66,10 @@ class SensorModel {
   void advance(std::int64_t t_ns);
   // A sweep whose step 0 was measured at t_step0_ns: range_mm holds steps
   // 0..kMaxSteps-1. Sent if a stream is running and started before this sweep;
-  // `sent` then describes it.
-  bool sweep(std::int64_t t_step0_ns, const std::uint32_t* range_mm, SentScan* sent = nullptr);
+  // `sent` then describes it. `intensity`, if given (the simulator's return
+  // model), holds the ME intensity of each step; else ME sends a synthetic one.
+  bool sweep(std::int64_t t_step0_ns, const std::uint32_t* range_mm, SentScan* sent = nullptr,
+             const std::uint32_t* intensity = nullptr);
 
   // Faults.
   void power_cycle(std::int64_t t_ns);  // unplugged and back: laser off, clock restarts
