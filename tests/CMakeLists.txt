@@ -61,6 +61,10 @@ add_test(NAME slant-scan:pty_20_scans_match_emulator
 add_test(NAME slant-scan:tcp_20_scans_match_emulator
   COMMAND sh ${PROJECT_SOURCE_DIR}/tools/emulator/check_slant_scan.sh $<TARGET_FILE:slant-emulator>
           $<TARGET_FILE:slant-scan> ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml tcp --intensity)
+# The realistic effects (spurious returns, codes, USB jitter, ME intensities of the return model) through the emulator.
+add_test(NAME slant-scan:tcp_20_scans_match_emulator_real_sensor
+  COMMAND sh ${PROJECT_SOURCE_DIR}/tools/emulator/check_slant_scan.sh $<TARGET_FILE:slant-emulator>
+          $<TARGET_FILE:slant-scan> ${PROJECT_SOURCE_DIR}/scenarios/imav2010-clutter-real.toml tcp --intensity)
 add_test(NAME slant-scan:bad_usage_exits_2
   COMMAND sh -c "$<TARGET_FILE:slant-scan> --scans 3; test $? -eq 2")
 add_test(NAME slant-scan:missing_device_exits_1
