@@ -26,16 +26,16 @@ void ScanFilter::reset() {
   history_next_ = 0;
 }
 
-bool ScanFilter::confirmed(int step, double range_m) const {
-  const double tol_m = config_.confirm_range_m + config_.confirm_range_rel * range_m;
+bool ScanFilter::confirmed(int step, std::uint32_t mm) const {
+  const auto tol_mm = static_cast<std::uint32_t>(config_.confirm_range_m * 1000.0 + config_.confirm_range_rel * mm);
+  const std::uint32_t lo_mm = mm > tol_mm ? std::max(mm - tol_mm, kMinValidMm) : kMinValidMm;
+  const std::uint32_t hi_mm = mm + tol_mm;
   const int lo = std::max(0, step - config_.confirm_window_steps);
   const int hi = std::min(kMaxSteps - 1, step + config_.confirm_window_steps);
   for (int h = 0; h < history_filled_; ++h) {
-    const auto& past = history_[static_cast<std::size_t>(h)];
-    for (int s = lo; s <= hi; ++s) {
-      const std::uint32_t mm = past[static_cast<std::size_t>(s)];
-      if (valid(mm) && std::abs(mm * 1e-3 - range_m) <= tol_m) return true;
-    }
+    const std::uint32_t* past = history_[static_cast<std::size_t>(h)].data();
+    for (int s = lo; s <= hi; ++s)
+      if (past[s] >= lo_mm && past[s] <= hi_mm) return true;
   }
   return false;
 }
@@ -59,62 +59,71 @@ const Scan& ScanFilter::apply(const Scan& in) {
 
   // Neighbouring values are `cluster` steps apart; a neighbour is the nearest
   // value with a return within two values (one lost return does not hide a veil).
-  const double delta = std::max(1, in.cluster) * 2.0 * kPi / kStepsPerTurn;
-  const double sin_d[3] = {0.0, std::sin(delta), std::sin(2.0 * delta)};
-  const double cos_d[3] = {1.0, std::cos(delta), std::cos(2.0 * delta)};
   // The line from return i (range ri) to a neighbour's (rj, k values away) runs
-  // along ray i when rj sin(k delta) < tan(veil) |rj cos(k delta) - ri|.
-  auto along_ray = [&](double ri, double rj, int k) {
-    return rj * sin_d[k] < tan_veil_ * std::abs(rj * cos_d[k] - ri);
-  };
-  auto far_beyond = [&](std::uint32_t neighbour_mm, double ri) {
-    if (!valid(neighbour_mm)) return true;
-    const double jump = std::max(config_.spurious_min_jump_m, config_.spurious_min_jump_rel * ri);
-    return neighbour_mm * 1e-3 > ri + jump;
-  };
-  auto value = [&](int j) -> std::uint32_t {
-    return j >= 0 && j < n ? in.range_mm[static_cast<std::size_t>(j)] : 0u;
-  };
+  // along ray i when rj sin(k delta) < tan(veil) |rj cos(k delta) - ri|; with
+  // cos(k delta) taken as 1 (0.3 mm at 30 m): |rj - ri| > rj sin(k delta) / tan(veil).
+  const double delta = std::max(1, in.cluster) * 2.0 * kPi / kStepsPerTurn;
+  const float along[3] = {0.0f, static_cast<float>(std::sin(delta) / tan_veil_),
+                          static_cast<float>(std::sin(2.0 * delta) / tan_veil_)};
+  const float min_jump_mm = static_cast<float>(config_.spurious_min_jump_m * 1000.0);
+  const float jump_rel = static_cast<float>(config_.spurious_min_jump_rel);
+  // The ranges with two values of "no return" either side: no bounds checks below.
+  padded_[0] = padded_[1] = 0u;
+  std::copy(in.range_mm.begin(), in.range_mm.begin() + n, padded_.begin() + 2);
+  padded_[static_cast<std::size_t>(n) + 2] = padded_[static_cast<std::size_t>(n) + 3] = 0u;
+  const std::uint32_t* r = padded_.data() + 2;
 
   for (int i = 0; i < n; ++i) {
-    const std::uint32_t mm = in.range_mm[static_cast<std::size_t>(i)];
+    const std::uint32_t mm = r[i];
     if (!valid(mm)) continue;
-    const double ri = mm * 1e-3;
     // Values outside the scan count as no return.
-    const std::uint32_t left = value(i - 1), right = value(i + 1);
-    const int kl = valid(left) ? 1 : valid(value(i - 2)) ? 2 : 0;
-    const int kr = valid(right) ? 1 : valid(value(i + 2)) ? 2 : 0;
-    if (kl > 0 && kr > 0) {
-      const double rl = value(i - kl) * 1e-3, rr = value(i + kr) * 1e-3;
-      const bool between = (rl - ri) * (rr - ri) < 0.0;
-      if (between && along_ray(ri, rl, kl) && along_ray(ri, rr, kr)) {
-        removal_[static_cast<std::size_t>(i)] = Removal::kVeil;
-        ++stats_.veils;
-        continue;
-      }
-    }
-    if (far_beyond(left, ri) && far_beyond(right, ri)) {
-      if (confirmed(in.step_of(i), ri)) {
+    const std::uint32_t left = r[i - 1], right = r[i + 1];
+    const float ri = static_cast<float>(mm);
+    // A far neighbour: none, or farther by the jump.
+    const float far_mm = ri + std::max(min_jump_mm, jump_rel * ri);
+    const bool left_far = !valid(left) || static_cast<float>(left) > far_mm;
+    const bool right_far = !valid(right) || static_cast<float>(right) > far_mm;
+    if (left_far && right_far) {
+      if (confirmed(in.step_of(i), mm)) {
         ++stats_.confirmed;
       } else {
         removal_[static_cast<std::size_t>(i)] = Removal::kSpurious;
+        out_.range_mm[static_cast<std::size_t>(i)] = kRemovedCode;
         ++stats_.spurious;
       }
+      continue;
+    }
+    int kl = 1, kr = 1;
+    std::uint32_t l = left, rr = right;
+    if (!valid(l)) l = r[i - 2], kl = 2;
+    if (!valid(rr)) rr = r[i + 2], kr = 2;
+    if (!valid(l) || !valid(rr)) continue;
+    if ((l < mm) == (rr < mm) || l == mm || rr == mm) continue;  // not between
+    const float fl = static_cast<float>(l), fr = static_cast<float>(rr);
+    if (std::abs(fl - ri) > fl * along[kl] && std::abs(fr - ri) > fr * along[kr]) {
+      removal_[static_cast<std::size_t>(i)] = Removal::kVeil;
+      out_.range_mm[static_cast<std::size_t>(i)] = kRemovedCode;
+      ++stats_.veils;
     }
   }
-  for (int i = 0; i < n; ++i)
-    if (removal_[static_cast<std::size_t>(i)] != Removal::kKept) {
-      out_.range_mm[static_cast<std::size_t>(i)] = kRemovedCode;
-      if (out_.has_intensity) out_.intensity[static_cast<std::size_t>(i)] = 0;
-    }
+  if (out_.has_intensity && stats_.veils + stats_.spurious > 0)
+    for (int i = 0; i < n; ++i)
+      if (removal_[static_cast<std::size_t>(i)] != Removal::kKept) out_.intensity[static_cast<std::size_t>(i)] = 0;
 
   // Remember the raw ranges by step for the scans after.
   if (config_.history_scans > 0) {
     auto& slot = history_[static_cast<std::size_t>(history_next_)];
-    std::fill(slot.begin(), slot.end(), 0u);
-    for (int i = 0; i < n; ++i) {
-      const int step = in.step_of(i);
-      if (step >= 0 && step < kMaxSteps) slot[static_cast<std::size_t>(step)] = in.range_mm[static_cast<std::size_t>(i)];
+    const int first = in.first_step;
+    if (in.cluster <= 1 && first >= 0 && first + n <= kMaxSteps) {
+      std::fill(slot.begin(), slot.begin() + first, 0u);
+      std::copy(in.range_mm.begin(), in.range_mm.begin() + n, slot.begin() + first);
+      std::fill(slot.begin() + first + n, slot.end(), 0u);
+    } else {
+      std::fill(slot.begin(), slot.end(), 0u);
+      for (int i = 0; i < n; ++i) {
+        const int step = in.step_of(i);
+        if (step >= 0 && step < kMaxSteps) slot[static_cast<std::size_t>(step)] = in.range_mm[static_cast<std::size_t>(i)];
+      }
     }
     history_next_ = (history_next_ + 1) % config_.history_scans;
     history_filled_ = std::min(history_filled_ + 1, config_.history_scans);

@@ -78,11 +78,12 @@ class ScanFilter {
   void reset();
 
  private:
-  bool confirmed(int step, double range_m) const;
+  bool confirmed(int step, std::uint32_t range_mm) const;
 
   ScanFilterConfig config_;
   double tan_veil_ = 0.0;
   Scan out_;
+  std::array<std::uint32_t, kMaxSteps + 4> padded_{};
   std::array<Removal, kMaxSteps> removal_{};
   // Raw ranges of the last scans by step (0: no value at that step).
   std::array<std::array<std::uint32_t, kMaxSteps>, kMaxHistory> history_{};
