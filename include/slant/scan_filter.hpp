@@ -41,7 +41,7 @@ struct ScanFilterConfig {
   int confirm_window_steps = 8;
   // ... and within this range difference (+ confirm_range_rel * range) ...
   double confirm_range_m = 0.10;
-  double confirm_range_rel = 0.10;
+  double confirm_range_rel = 0.05;
   // ... in one of this many scans before (1 .. ScanFilter::kMaxHistory).
   int history_scans = 4;
 };
