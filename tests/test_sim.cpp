@@ -1282,3 +1282,47 @@ TEST_CASE("effects: late attitude, time stamp jitter of the navigation and USB d
       [](const SimNav&) {});
   CHECK(sum_delay / scans == Approx(1.5).epsilon(0.2));
 }
+
+TEST_CASE("effects: the last echo is the soil under grass and the far side of a mixed pixel") {
+  Scenario s = hover_scenario(5.0);
+  s.ground.grass_height_m = 0.10;
+  s.ground.grass_density_per_m = 5.0;
+  const double soil_mm = 3000.0 / std::sin(12.0 * kDeg);
+  int canopy = 0, n = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++n;
+        // The front ray: the last echo is always the soil, the first one in the grass or on the soil.
+        CHECK(std::abs(scan.last_range_mm[540] - soil_mm) <= 1.0);
+        CHECK(scan.last_hit[540] == World::kHitGround);
+        CHECK(scan.range_mm[540] <= scan.last_range_mm[540]);
+        canopy += scan.range_mm[540] + 1 < scan.last_range_mm[540];
+        CHECK(scan.last_range_mm[1080] == 1);  // nothing up and behind
+      },
+      [](const SimNav&) {});
+  CHECK(canopy > n / 2);  // exp(-5 x 0.48) = 9 % reach the soil first
+  Scenario edge = hover_scenario(2.0);
+  edge.sensor.mixed_pixel_prob = 1.0;
+  slant::sim::ObjectSpec pillar;
+  pillar.center = {8.0, 0.0};
+  pillar.size = {0.3, 0.3, 6.0};
+  edge.objects.push_back(pillar);
+  int mixed = 0;
+  run(
+      edge,
+      [&](const SimScan& scan) {
+        for (std::size_t k = 500; k <= 580; ++k) {
+          if (scan.hit[k] == World::kHitMixed) {
+            ++mixed;
+            CHECK(scan.last_hit[k] == World::kHitGround);
+            CHECK(scan.last_range_mm[k] > scan.range_mm[k] + 200);
+          } else {
+            CHECK(scan.last_range_mm[k] >= scan.range_mm[k]);
+          }
+          if (scan.hit[k] == 0) CHECK(scan.last_range_mm[k] == scan.range_mm[k]);  // the face itself: one echo
+        }
+      },
+      [](const SimNav&) {});
+  CHECK(mixed > 0);
+}

@@ -215,6 +215,8 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
   const std::uint32_t too_near = static_cast<std::uint32_t>(slant::RangeCode::kTooNear);
   std::fill(out.range_mm.begin(), out.range_mm.end(), no_object);
   std::fill(out.hit.begin(), out.hit.end(), World::kHitNothing);
+  std::fill(out.last_range_mm.begin(), out.last_range_mm.end(), no_object);
+  std::fill(out.last_hit.begin(), out.last_hit.end(), World::kHitNothing);
 
   std::fill(out.intensity.begin(), out.intensity.end(), 0u);
   const bool vibrate = scenario_.mount.vibration_deg > 0.0;
@@ -249,6 +251,8 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
     // A beam whose edges meet two different surfaces at a depth edge returns,
     // now and then, a range between them (the veil around pillars and flags).
     bool mixed = false;
+    double last_m = kNoHit;  // a farther echo of the same beam, if any
+    int last_hit = World::kHitNothing;
     if (dist_m != kNoHit && sn.mixed_pixel_prob > 0.0) {
       int hit_lo = World::kHitNothing, hit_hi = World::kHitNothing;
       const double d_lo = world_.cast(origin, R_ray * ray_lo_body_[ks], t_max_m, active, active_count, &hit_lo);
@@ -265,6 +269,8 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
         const double fill = 2.0 * world_.primitives()[static_cast<std::size_t>(w)].radius /
                             (std::max(d_w, 0.1) * sn.beam_width_deg * kDegToRad);
         if (d_w < dist_m && effect_rng_.uniform() < std::min(1.0, 2.0 * fill)) {
+          last_m = dist_m;  // the rest of the beam goes on to what is behind
+          last_hit = hit;
           dist_m = d_w;
           hit = w;
         }
@@ -273,6 +279,8 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
           std::abs(d_lo - d_hi) > kMixedMinGap_m && effect_rng_.uniform() < sn.mixed_pixel_prob) {
         const double near_m = std::min(d_lo, d_hi), far_m = std::max(d_lo, d_hi);
         dist_m = near_m + (0.1 + 0.8 * effect_rng_.uniform()) * (far_m - near_m);
+        last_m = far_m;
+        last_hit = d_lo < d_hi ? hit_hi : hit_lo;
         mixed = dist_m - near_m > kMixedTruthOffset_m && far_m - dist_m > kMixedTruthOffset_m;
         if (!mixed) hit = dist_m - near_m < far_m - dist_m ? (d_lo < d_hi ? hit_lo : hit_hi) : (d_lo < d_hi ? hit_hi : hit_lo);
       }
@@ -284,7 +292,11 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
       const double sine = std::max(kMinGrassSine, std::abs(dir.dot(world_.normal_at(hit, soil))));
       const double path_m = gs.grass_height_m / sine;
       const double depth_m = -std::log(1.0 - effect_rng_.uniform()) / gs.grass_density_per_m;
-      if (depth_m < path_m) dist_m = std::max(0.0, dist_m - (path_m - depth_m));
+      if (depth_m < path_m) {
+        last_m = dist_m;  // the soil
+        last_hit = World::kHitGround;
+        dist_m = std::max(0.0, dist_m - (path_m - depth_m));
+      }
     }
     // Return probability from range, incidence and reflectivity.
     bool lost = false;
@@ -300,6 +312,8 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
       lost = effect_rng_.uniform() >= 1.0 - std::exp(-signal / sn.detection_threshold);
     }
     std::uint32_t value = no_object;
+    std::uint32_t last_value = no_object;
+    out.last_hit[ks] = World::kHitNothing;
     if (dist_m != kNoHit) {
       const bool dropped = sn.dropout > 0.0 && range_rng_.uniform() < sn.dropout;
       const double noisy_mm = (dist_m + sn.range_sigma_m * range_rng_.normal()) * 1000.0;
@@ -311,21 +325,37 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
       if (value > too_near) out.hit[ks] = mixed ? World::kHitMixed : hit;
       if (value > too_near && sn.detection_threshold > 0.0)
         out.intensity[ks] = static_cast<std::uint32_t>(std::min(kMaxIntensity, std::round(kIntensityPerSignal * signal)));
+      last_value = value;
+      out.last_hit[ks] = out.hit[ks];
+      if (value > too_near && last_m != kNoHit && last_m > dist_m) {
+        const double last_mm = std::nearbyint(noisy_mm + (last_m - dist_m) * 1000.0);
+        if (last_mm <= max_range_mm) {
+          last_value = static_cast<std::uint32_t>(last_mm);
+          out.last_hit[ks] = last_hit;
+        }
+      }
     }
     // Dust, debris, rain: a short return from nothing that is there.
     if (sn.spurious_rate > 0.0 && effect_rng_.uniform() < sn.spurious_rate) {
       const double r_m = 0.1 + effect_rng_.uniform() * (sn.spurious_max_range_m - 0.1);
       value = std::max<std::uint32_t>(static_cast<std::uint32_t>(std::lround(r_m * 1000.0)), too_near + 4);
       out.hit[ks] = World::kHitSpurious;
+      if (last_value <= too_near) {  // nothing behind it: its own last echo
+        last_value = value;
+        out.last_hit[ks] = World::kHitSpurious;
+      }
       if (sn.detection_threshold > 0.0) out.intensity[ks] = static_cast<std::uint32_t>(50.0 + 200.0 * effect_rng_.uniform());
     }
     // The sensor's own code for a step it could not measure.
     if (sn.error_code_rate > 0.0 && effect_rng_.uniform() < sn.error_code_rate) {
       value = static_cast<std::uint32_t>(slant::RangeCode::kMeasurementError);
+      last_value = value;
       out.hit[ks] = World::kHitNothing;
+      out.last_hit[ks] = World::kHitNothing;
       out.intensity[ks] = 0;
     }
     out.range_mm[ks] = value;
+    out.last_range_mm[ks] = last_value;
   }
 }
 

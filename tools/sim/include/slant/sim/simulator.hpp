@@ -36,6 +36,13 @@ struct SimScan {
   // ME intensity of each step, from the return model (sensor.detection_threshold
   // > 0); all 0 without it.
   std::array<std::uint32_t, slant::kMaxSteps> intensity;
+  // The last echo of each step, as the multi-echo models (UTM-30LX-EW, HD/ND
+  // commands) report it: the farthest surface the beam reached (the soil under
+  // grass, the far side of a mixed pixel or of a flag's edge, what lies behind a
+  // spurious return), with the first echo's range noise; equal to range_mm
+  // where there is one echo. The project's SCIP driver reads the first echo only.
+  std::array<std::uint32_t, slant::kMaxSteps> last_range_mm;
+  std::array<std::int32_t, slant::kMaxSteps> last_hit;  // its truth, as hit
   TruthPose truth;  // true pose at the middle of the sweep; hag_m above the ground below
 };
 
