@@ -118,6 +118,9 @@ const Scan& ScanFilter::apply(const Scan& in) {
       std::fill(slot.begin(), slot.begin() + first, 0u);
       std::copy(in.range_mm.begin(), in.range_mm.begin() + n, slot.begin() + first);
       std::fill(slot.begin() + first + n, slot.end(), 0u);
+      if (stats_.veils > 0)  // a mixed pixel confirms nothing
+        for (int i = 0; i < n; ++i)
+          if (removal_[static_cast<std::size_t>(i)] == Removal::kVeil) slot[static_cast<std::size_t>(first + i)] = 0u;
     } else {
       std::fill(slot.begin(), slot.end(), 0u);
       for (int i = 0; i < n; ++i) {
