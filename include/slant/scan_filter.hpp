@@ -64,7 +64,8 @@ class ScanFilter {
 
   // Filters one scan. The result is a copy held by the filter, valid until the
   // next call; with the filter disabled it is the input itself. The raw ranges
-  // are remembered for the confirmation of the next scans.
+  // (but for the mixed pixels) are remembered for the confirmation of the next
+  // scans, so that a thin object's first sighting, removed, confirms the second.
   const Scan& apply(const Scan& in);
 
   // What apply() did to value i of the last scan (i in [0, count)).
@@ -85,7 +86,7 @@ class ScanFilter {
   Scan out_;
   std::array<std::uint32_t, kMaxSteps + 4> padded_{};
   std::array<Removal, kMaxSteps> removal_{};
-  // Raw ranges of the last scans by step (0: no value at that step).
+  // Raw ranges of the last scans by step, mixed pixels as 0 (0: no value).
   std::array<std::array<std::uint32_t, kMaxSteps>, kMaxHistory> history_{};
   int history_next_ = 0;
   int history_filled_ = 0;
