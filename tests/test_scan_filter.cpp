@@ -266,3 +266,25 @@ TEST_CASE("prefilter: on the realistic flights, what stays of the injected retur
     CHECK(c.ground_removed <= 0.005 * c.ground);
   }
 }
+
+TEST_CASE("prefilter: a removed mixed pixel confirms no isolated return in the next scan") {
+  ScanFilter f;
+  auto s = scan_of(14000);
+  for (int i = 530; i < 540; ++i) s->range_mm[static_cast<std::size_t>(i)] = 10000;
+  s->range_mm[540] = 12000;  // the veil
+  f.apply(*s);
+  REQUIRE(f.removal(540) == Removal::kVeil);
+  auto s2 = scan_of(14000);
+  s2->range_mm[542] = 12050;  // alone, where only the veil was
+  f.apply(*s2);
+  CHECK(f.removal(542) == Removal::kSpurious);
+  // A return kept in the scan before does confirm it.
+  ScanFilter g;
+  auto s3 = scan_of(14000);
+  s3->range_mm[540] = 12000;
+  s3->range_mm[541] = 12010;  // two values: not isolated, kept
+  g.apply(*s3);
+  REQUIRE(g.removal(540) == Removal::kKept);
+  g.apply(*s2);
+  CHECK(g.removal(542) == Removal::kKept);
+}
