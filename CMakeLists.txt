@@ -55,17 +55,33 @@ if(SLANT_BUILD_TESTS)
   add_subdirectory(tests)
 endif()
 
-# --- install: the library as a CMake package (owner: daemon) -----------------
-# `find_package(slant)` then gives slant::core. Components: Development (library,
-# headers, package files) and Daemon (slantd, its configuration, the systemd unit;
+# --- install: the libraries as a CMake package --------------------------------
+# `find_package(slant)` then gives, layer by layer: slant::core (the method,
+# Eigen only), slant::config (the configuration file), slant::slog (recordings),
+# slant::mavlink (navigation in, outputs out), slant::hokuyo (the SCIP 2.0
+# driver), slant::onboard (the chain behind the links), slant::scenario and
+# slant::sim (the simulator). Components: Development (libraries, headers,
+# package files) and Daemon (slantd, its configuration, the systemd unit;
 # apps/slantd). A plain `cmake --install` installs everything.
 include(CMakePackageConfigHelpers)
-set_target_properties(slant_core PROPERTIES EXPORT_NAME core)
-install(TARGETS slant_core EXPORT slantTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT Development
-        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT Development)
-install(DIRECTORY include/slant DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT Development
-        FILES_MATCHING PATTERN "*.hpp" PATTERN "config_file.hpp" EXCLUDE)
+set(SLANT_EXPORTED_LIBRARIES
+  slant_core:core slant_config:config slant_slog:slog slant_mavlink:mavlink
+  slant_mavlink_headers:mavlink_headers slant_hokuyo:hokuyo slant_onboard:onboard
+  slant_scenario:scenario slant_sim:sim)
+foreach(entry ${SLANT_EXPORTED_LIBRARIES})
+  string(REPLACE ":" ";" pair ${entry})
+  list(GET pair 0 target)
+  list(GET pair 1 name)
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${name})
+  install(TARGETS ${target} EXPORT slantTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT Development
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT Development)
+endforeach()
+foreach(dir include/slant src/slog/include/slant src/mavlink/include/slant drivers/hokuyo/include/slant
+            src/onboard/include/slant src/sim/include/slant)
+  install(DIRECTORY ${dir} DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT Development
+          FILES_MATCHING PATTERN "*.hpp")
+endforeach()
 install(EXPORT slantTargets NAMESPACE slant:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/slant
         COMPONENT Development)
 configure_package_config_file(cmake/slantConfig.cmake.in ${PROJECT_BINARY_DIR}/slantConfig.cmake

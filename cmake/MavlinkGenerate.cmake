@@ -36,7 +36,9 @@ add_custom_target(slant_mavlink_generate DEPENDS "${_slant_mavlink_stamp}")
 
 add_library(slant_mavlink_headers INTERFACE)
 add_dependencies(slant_mavlink_headers slant_mavlink_generate)
-target_include_directories(slant_mavlink_headers SYSTEM INTERFACE "${SLANT_MAVLINK_OUT}")
+# The generated headers are for the library's own sources and the tests; no
+# public header includes them, so an installed slant::mavlink does not need them.
+target_include_directories(slant_mavlink_headers SYSTEM INTERFACE "$<BUILD_INTERFACE:${SLANT_MAVLINK_OUT}>")
 
 # The same dialect as a Python module for pymavlink (build/mavlink-py/slant_dialect.py),
 # used by the interoperability tests as the independent peer. Built on demand.

@@ -36,6 +36,9 @@ foreach(case csv_columns_rows_and_heights final_json ply_vertex_count_matches ca
   add_test(NAME replay:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_replay.py Replay.test_${case})
   set_tests_properties(replay:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 120)
 endforeach()
+# The layers: no program folder includes another's files (tests/test_layers.py).
+add_test(NAME layers:include_lines COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_layers.py)
+
 # The height on seeded flights: always there, within its sigma (tests/test_height_flights.py).
 foreach(case hover_a_minute_where_the_ground_below_was_never_seen takeoff_a_height_on_the_ground_before_take_off
         heavy_noise_sigma_follows_the_noise step_the_height_follows_a_platform_and_a_step)

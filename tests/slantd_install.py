@@ -39,14 +39,22 @@ project(slant_consumer LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 find_package(slant 0.1 REQUIRED)
 add_executable(consumer main.cpp)
-target_link_libraries(consumer PRIVATE slant::core)
+target_link_libraries(consumer PRIVATE slant::core slant::config slant::slog slant::mavlink
+                      slant::hokuyo slant::onboard slant::scenario slant::sim)
 """
 
-CONSUMER_MAIN = """#include <cstdio>
+CONSUMER_MAIN = """#include <cstdint>
+#include <cstdio>
 #include <memory>
 
+#include "slant/config_file.hpp"
+#include "slant/hokuyo/encoder.hpp"
 #include "slant/mount.hpp"
+#include "slant/onboard_chain.hpp"
 #include "slant/pipeline.hpp"
+#include "slant/sim/scenario.hpp"
+#include "slant/sim/simulator.hpp"
+#include "slant/slog/writer.hpp"
 
 int main() {
   // Known answer of the mount geometry (cli.md's slant-mount example).
@@ -57,6 +65,21 @@ int main() {
   auto scan = std::make_unique<slant::Scan>();
   const slant::ScanResult& r = pipeline->process(*scan, nav);
   std::printf("height_valid = %d (%s)\\n", r.height.valid() ? 1 : 0, slant::to_string(r.height.status));
+  // The layers above: the SCIP encoder, the onboard chain, a recording writer, the simulator.
+  char tm[64];
+  std::printf("tm1_bytes = %zu\\n", slant::hokuyo::encode_tm1_reply("TM1", 1234, tm, sizeof tm));
+  slant::OnboardChain chain(slant::Config{}, [](const slant::ScanResult&, const slant::Scan&, std::int64_t) {});
+  std::printf("chain_scans = %llu\\n", static_cast<unsigned long long>(chain.counters().scans_processed));
+  slant::slog::Writer writer;
+  const slant::sim::Scenario s = slant::sim::parse_scenario(
+      "duration_s = 1.0\\n[flight]\\nwaypoints = [[0.0, 0.0, -3.0], [5.0, 0.0, -3.0]]\\n", "c.toml");
+  slant::sim::Simulator sim(s);
+  auto sim_scan = std::make_unique<slant::sim::SimScan>();
+  slant::sim::SimNav sim_nav{};
+  slant::sim::Simulator::Event kind{};
+  int scans = 0;
+  while (sim.next(kind, *sim_scan, sim_nav)) scans += kind == slant::sim::Simulator::Event::kScan;
+  std::printf("sim_scans = %d\\n", scans);
   return 0;
 }
 """
@@ -85,10 +108,13 @@ def main():
                     f"{libdir}/libslant_core.a", f"{libdir}/cmake/slant/slantConfig.cmake",
                     f"{libdir}/cmake/slant/slantConfigVersion.cmake",
                     f"{libdir}/cmake/slant/slantTargets.cmake",
-                    "include/slant/pipeline.hpp", "include/slant/scan.hpp"):
+                    "include/slant/pipeline.hpp", "include/slant/scan.hpp", "include/slant/config_file.hpp",
+                    "include/slant/slog/writer.hpp", "include/slant/mavlink/nav_decoder.hpp",
+                    "include/slant/hokuyo/driver.hpp", "include/slant/onboard_chain.hpp",
+                    "include/slant/sim/simulator.hpp"):
             check(rel in installed, f"installed {rel}")
-        check(not os.path.exists(os.path.join(prefix, "include/slant/config_file.hpp")),
-              "config_file.hpp (slant::config is not part of the package) is not installed")
+        for lib in ("config", "slog", "mavlink", "hokuyo", "onboard", "scenario", "sim"):
+            check(f"{libdir}/libslant_{lib}.a" in installed, f"installed the library slant::{lib}")
 
         unit_path = os.path.join(prefix, "lib/systemd/system/slantd.service")
         unit = open(unit_path).read() if os.path.exists(unit_path) else ""
@@ -127,7 +153,7 @@ def main():
                  "-DCMAKE_BUILD_TYPE=Release"])
         check(p.returncode == 0, "a consumer project configures with find_package(slant 0.1)")
         p = run([cmake, "--build", out, "-j2"])
-        check(p.returncode == 0, "the consumer builds and links slant::core")
+        check(p.returncode == 0, "the consumer builds and links every slant:: library")
         exe = os.path.join(out, "consumer")
         if os.path.exists(exe):
             p = run([exe])
@@ -136,6 +162,9 @@ def main():
                   "the consumer computes the mount geometry (6.24 m at kappa 12 deg, 30 m)")
             check("height_valid = 0 (no navigation)" in p.stdout or "height_valid = 0" in p.stdout,
                   "the consumer ran the pipeline (no height without navigation)")
+            check("tm1_bytes = 0" not in p.stdout and "chain_scans = 0" in p.stdout,
+                  "the consumer used the SCIP encoder and the onboard chain")
+            check("sim_scans = 40" in p.stdout, "the consumer simulated 1 s of flight: 40 scans")
         else:
             check(False, "consumer executable built")
     finally:

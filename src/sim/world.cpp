@@ -50,19 +50,22 @@ Ground::Ground(const GroundSpec& spec, std::uint64_t seed) {
   // Patches after the field: their level is the base ground at their centre.
   for (const PlatformSpec& ps : spec.platforms) {
     Patch p;
-    p.center_n = ps.center[0];
-    p.center_e = ps.center[1];
-    p.cos_yaw = std::cos(ps.yaw_deg * kDegToRad);
-    p.sin_yaw = std::sin(ps.yaw_deg * kDegToRad);
-    p.half_x = 0.5 * ps.size[0];
-    p.half_y = 0.5 * ps.size[1];
-    const double radius = std::hypot(p.half_x, p.half_y);
-    const double centre_m = base_height_m(p.center_n, p.center_e);
+    Primitive& f = p.prism;
+    f.center_n = ps.center[0];
+    f.center_e = ps.center[1];
+    f.cos_yaw = std::cos(ps.yaw_deg * kDegToRad);
+    f.sin_yaw = std::sin(ps.yaw_deg * kDegToRad);
+    f.half_x = 0.5 * ps.size[0];
+    f.half_y = 0.5 * ps.size[1];
+    const double radius = std::hypot(f.half_x, f.half_y);
+    const double centre_m = base_height_m(f.center_n, f.center_e);
+    const double low_m = plane_height_m(f.center_n, f.center_e) - std::hypot(grad_n_, grad_e_) * radius - bound_m_;
     p.level_m = centre_m + ps.height_m;
-    p.low_m = plane_height_m(p.center_n, p.center_e) - std::hypot(grad_n_, grad_e_) * radius - bound_m_;
     p.raised = ps.height_m > 0.0;
+    f.d_top = -p.level_m;
+    f.d_bottom = -low_m;
     if (!p.raised)
-      ditch_depth_bound_m_ = std::max(ditch_depth_bound_m_, -ps.height_m + 2.0 * (centre_m - p.low_m));
+      ditch_depth_bound_m_ = std::max(ditch_depth_bound_m_, -ps.height_m + 2.0 * (centre_m - low_m));
     patches_.push_back(p);
   }
 }
@@ -149,8 +152,9 @@ double Ground::roughness_m(double n, double e) const {
 }
 
 bool Ground::Patch::contains(double n, double e) const {
-  const double dn = n - center_n, de = e - center_e;
-  return std::abs(dn * cos_yaw + de * sin_yaw) <= half_x && std::abs(-dn * sin_yaw + de * cos_yaw) <= half_y;
+  const double dn = n - prism.center_n, de = e - prism.center_e;
+  return std::abs(dn * prism.cos_yaw + de * prism.sin_yaw) <= prism.half_x &&
+         std::abs(-dn * prism.sin_yaw + de * prism.cos_yaw) <= prism.half_y;
 }
 
 double Ground::height_m(double n, double e) const {
@@ -167,28 +171,20 @@ double Ground::lowest_height_m(double n, double e, double radius_m) const {
 double Ground::intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& u, double t_max) const {
   double t = base_intersect(o, u, t_max);
   for (const Patch& p : patches_) {
-    if (p.raised) {  // a box from the lowest ground below it up to its top
-      Primitive prism;
-      prism.center_n = p.center_n;
-      prism.center_e = p.center_e;
-      prism.cos_yaw = p.cos_yaw;
-      prism.sin_yaw = p.sin_yaw;
-      prism.half_x = p.half_x;
-      prism.half_y = p.half_y;
-      prism.d_top = -p.level_m;
-      prism.d_bottom = -p.low_m;
-      t = std::min(t, intersect_box(prism, o, u));
+    if (p.raised) {
+      t = std::min(t, intersect_box(p.prism, o, u));
     } else if (t != kNoHit && p.contains(o.x() + t * u.x(), o.y() + t * u.y())) {
       // The ray went below the base ground inside the ditch: it flies on in the
       // void until the floor or the far wall (where it leaves the footprint).
       const double t_floor = u.z() > 1e-12 ? (-p.level_m - o.z()) / u.z() : kNoHit;
       // Leaving the footprint: the exit of the vertical prism around it.
       double t_in = -kNoHit, t_out = kNoHit;
-      const double dn = o.x() - p.center_n, de = o.y() - p.center_e;
-      const double ox = dn * p.cos_yaw + de * p.sin_yaw, oy = -dn * p.sin_yaw + de * p.cos_yaw;
-      const double ux = u.x() * p.cos_yaw + u.y() * p.sin_yaw, uy = -u.x() * p.sin_yaw + u.y() * p.cos_yaw;
-      clip_slab(ox, ux, -p.half_x, p.half_x, t_in, t_out);
-      clip_slab(oy, uy, -p.half_y, p.half_y, t_in, t_out);
+      const Primitive& f = p.prism;
+      const double dn = o.x() - f.center_n, de = o.y() - f.center_e;
+      const double ox = dn * f.cos_yaw + de * f.sin_yaw, oy = -dn * f.sin_yaw + de * f.cos_yaw;
+      const double ux = u.x() * f.cos_yaw + u.y() * f.sin_yaw, uy = -u.x() * f.sin_yaw + u.y() * f.cos_yaw;
+      clip_slab(ox, ux, -f.half_x, f.half_x, t_in, t_out);
+      clip_slab(oy, uy, -f.half_y, f.half_y, t_in, t_out);
       const double t_hit = std::max(t, std::min(t_floor, t_out));
       t = t_hit <= t_max ? t_hit : kNoHit;
     }

@@ -14,6 +14,23 @@ namespace slant::sim {
 
 inline constexpr double kNoHit = std::numeric_limits<double>::infinity();
 
+// One object in ray-casting form. Vertical extents are in NED d (top < bottom).
+struct Primitive {
+  ObjectKind kind = ObjectKind::kBox;
+  Eigen::Vector3d sphere_center = Eigen::Vector3d::Zero();  // bounding sphere
+  double sphere_radius = 0.0;
+  // box / cylinder
+  double center_n = 0.0, center_e = 0.0;
+  double cos_yaw = 1.0, sin_yaw = 0.0;
+  double half_x = 0.0, half_y = 0.0, radius = 0.0;
+  double d_top = 0.0, d_bottom = 0.0;
+  // wire (capsule)
+  Eigen::Vector3d a = Eigen::Vector3d::Zero();
+  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  // unit, from a toward b
+  double length = 0.0;
+  double reflectivity = 0.8;
+};
+
 // Ground height (up, metres above the datum) = plane through (0,0,0) rising
 // toward slope_dir + a smooth random height field: a few sinusoids with
 // wavelengths of 1.5-4 m, sampled once on a 0.125 m grid that repeats every 64 m
@@ -45,9 +62,8 @@ class Ground {
 
  private:
   struct Patch {
-    double center_n, center_e, cos_yaw, sin_yaw, half_x, half_y;
+    Primitive prism;  // the footprint; raised: a box from the lowest base ground under it to its top
     double level_m;   // the top (platform) or floor (ditch), up
-    double low_m;     // lowest base ground under the footprint (a platform's sides reach down to it)
     bool raised;
     bool contains(double n, double e) const;
   };
@@ -59,23 +75,6 @@ class Ground {
   std::vector<float> grid_;  // kCells x kCells, row = north index; empty when smooth
   double bound_m_ = 0.0;
   double slope_bound_ = 0.0;  // max |gradient| of the rough field
-};
-
-// One object in ray-casting form. Vertical extents are in NED d (top < bottom).
-struct Primitive {
-  ObjectKind kind = ObjectKind::kBox;
-  Eigen::Vector3d sphere_center = Eigen::Vector3d::Zero();  // bounding sphere
-  double sphere_radius = 0.0;
-  // box / cylinder
-  double center_n = 0.0, center_e = 0.0;
-  double cos_yaw = 1.0, sin_yaw = 0.0;
-  double half_x = 0.0, half_y = 0.0, radius = 0.0;
-  double d_top = 0.0, d_bottom = 0.0;
-  // wire (capsule)
-  Eigen::Vector3d a = Eigen::Vector3d::Zero();
-  Eigen::Vector3d axis = Eigen::Vector3d::UnitX();  // unit, from a toward b
-  double length = 0.0;
-  double reflectivity = 0.8;
 };
 
 // Ray against one primitive: first t >= 0 (0 when the origin is inside), or kNoHit.
