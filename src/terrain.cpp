@@ -129,9 +129,9 @@ TerrainQuery TerrainGrid::ground_below(double n, double e, double line_sigma_m) 
 
 TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead,
                                       double line_sigma_m) const {
-  // A plane over a 20 m radius is fixed as well by every second cell each way,
-  // at a quarter of the cost.
-  constexpr int kRiseStride = 2;
+  // A plane over a 20 m radius is fixed as well by every fourth cell each way,
+  // at a sixteenth of the cost (it runs every scan in a hover).
+  constexpr int kRiseStride = 4;
   // Scan lines closer than this along the way add no independent slope.
   constexpr double kLineSpacing_m = 0.1;
   // Below this baseline along the way the slope is not estimated (the prior holds).
