@@ -174,6 +174,14 @@ class HeightClass(unittest.TestCase):
                 self.assertEqual(metrics.height_class(dict(self.PAPER_NOISE, flight=self.FLIGHT, object=objects))[0],
                                  cls)
 
+    def test_ground_platforms_under_the_track(self):
+        ditch = {"center": [0.0, 0.0], "size": [4.0, 20.0], "height_m": -0.6}
+        aside = {"center": [0.0, 30.0], "size": [4.0, 4.0], "height_m": 0.5}
+        for platforms, cls in (([ditch], metrics.SLOPES), ([aside], metrics.FLAT)):
+            with self.subTest(platforms=platforms):
+                scenario = dict(self.PAPER_NOISE, flight=self.FLIGHT, ground={"platform": platforms})
+                self.assertEqual(metrics.height_class(scenario)[0], cls)
+
     def test_heavy_noise_wins(self):
         for nav, sensor in (({"attitude_sigma_deg": 2.0}, {}), ({}, {"range_sigma_m": 0.03}),
                             ({"attitude_sigma_deg": 1.99}, {"range_sigma_m": 0.0299})):

@@ -205,7 +205,8 @@ def _under_track(obj: dict, track: np.ndarray) -> bool:
 def height_class(scenario: dict) -> tuple[str, str]:
     """(class, why) from the scenario's keys (defaults of scenario.md): heavy noise
     when attitude or range noise reach the heavy level; else slopes/steps/altitude
-    when the ground slopes, an object under the track is a step, or the height
+    when the ground slopes, an object or a ground platform / ditch under the
+    track is a step, or the height
     above ground changes between waypoints; else flat. Heavy noise wins over a
     slope: its limits are the wider ones, and noise is what the scenario adds."""
     nav, sensor = scenario.get("nav", {}), scenario.get("sensor", {})
@@ -226,6 +227,9 @@ def height_class(scenario: dict) -> tuple[str, str]:
              and _under_track(o, track)]
     if steps:
         why.append(f"{len(steps)} object(s) under the track")
+    patches = [p for p in ground.get("platform", []) if _under_track(dict(p, kind="box", size=list(p.get("size", [4.0, 4.0])) + [0.0]), track)]
+    if patches:
+        why.append(f"{len(patches)} platform(s) or ditch(es) under the track")
     above = [-w[2] - ground_height_m(ground, w[0], w[1]) for w in waypoints]
     if max(above) - min(above) > kAltitudeChangeM:
         why.append(f"height above ground {min(above):.1f}–{max(above):.1f} m")
