@@ -1,3 +1,5 @@
+#include <memory>
+
 #include <catch2/catch.hpp>
 
 #include "slant/pipeline.hpp"
@@ -15,27 +17,37 @@ Pose level_pose(double height_m, double roll_deg = 0, double pitch_deg = 0, doub
   return p;
 }
 
+// The scanner tilted down by kappa, mounted at the body origin.
+Mount tilted(double kappa_deg = 12.0) {
+  Mount mount;
+  mount.kappa_rad = kappa_deg * kDegToRad;
+  return mount;
+}
+
+std::unique_ptr<Pipeline> pipeline_for(const Mount& mount, HeightMethod method) {
+  PipelineConfig config;
+  config.mount = mount;
+  config.height_method = method;
+  return std::make_unique<Pipeline>(config);
+}
+
 // The paper's method: a hovering aircraft measures the ground ahead. (The
 // terrain method needs to have flown over the ground: see test_pipeline.)
 HeightEstimate height_after_scans(const Pose& pose, const Mount& mount, int scans,
                                   const test::World& world = {}) {
-  PipelineConfig config;
-  config.mount = mount;
-  config.height_method = HeightMethod::kPaper;
-  Pipeline pipeline(config);
+  const std::unique_ptr<Pipeline> pipeline = pipeline_for(mount, HeightMethod::kPaper);
   NavBuffer nav;
   test::fill_nav(nav, pose, 0, scans * kScanPeriodNs + kScanPeriodNs);
   HeightEstimate h;
   for (int i = 0; i < scans; ++i) {
-    h = pipeline.process(world.scan_from(pose, mount, i * kScanPeriodNs), nav).height;
+    h = pipeline->process(world.scan_from(pose, mount, i * kScanPeriodNs), nav).height;
   }
   return h;
 }
 }  // namespace
 
 TEST_CASE("flat ground at 3 m with kappa 12 deg gives 3.00 m") {
-  Mount mount;
-  mount.kappa_rad = 12.0 * kDegToRad;
+  const Mount mount = tilted();
   const HeightEstimate h = height_after_scans(level_pose(3.0), mount, 3);
   REQUIRE(h.valid());
   CHECK(h.height_m == Approx(3.0).margin(0.005));
@@ -44,8 +56,7 @@ TEST_CASE("flat ground at 3 m with kappa 12 deg gives 3.00 m") {
 }
 
 TEST_CASE("height stays right under roll, pitch and yaw") {
-  Mount mount;
-  mount.kappa_rad = 12.0 * kDegToRad;
+  const Mount mount = tilted();
   struct Attitude { double roll, pitch, yaw; };
   for (const Attitude a : {Attitude{10, 0, 0}, Attitude{0, -8, 0}, Attitude{0, 6, 0},
                            Attitude{0, 0, 135}, Attitude{-7, 5, -60}}) {
@@ -67,8 +78,7 @@ TEST_CASE("lever arm and upside-down mount: height of the body origin") {
 }
 
 TEST_CASE("the median ignores an obstacle standing in the scan line") {
-  Mount mount;
-  mount.kappa_rad = 12.0 * kDegToRad;
+  const Mount mount = tilted();
   test::World world;
   world.prisms.push_back(test::pillar(14.0, 0.0, 2.0, 1.5));  // a 2 m wide block on the centre rays
   const HeightEstimate h = height_after_scans(level_pose(3.0), mount, 3, world);
@@ -77,12 +87,8 @@ TEST_CASE("the median ignores an obstacle standing in the scan line") {
 }
 
 TEST_CASE("validity goes false with no ground rays and comes back") {
-  Mount mount;
-  mount.kappa_rad = 12.0 * kDegToRad;
-  PipelineConfig config;
-  config.mount = mount;
-  config.height_method = HeightMethod::kPaper;
-  Pipeline pipeline(config);
+  const Mount mount = tilted();
+  const std::unique_ptr<Pipeline> pipeline = pipeline_for(mount, HeightMethod::kPaper);
   test::World world;
   const Pose low = level_pose(3.0);
   const Pose high = level_pose(12.0);  // centre ray meets the ground 57 m ahead: beyond 30 m
@@ -90,34 +96,30 @@ TEST_CASE("validity goes false with no ground rays and comes back") {
   NavBuffer nav;
   test::fill_nav(nav, low, 0, 10 * kScanPeriodNs);
   for (int i = 1; i <= 5; ++i, t += kScanPeriodNs) {
-    REQUIRE(pipeline.process(world.scan_from(low, mount, t), nav).height.valid());
+    REQUIRE(pipeline->process(world.scan_from(low, mount, t), nav).height.valid());
   }
   NavBuffer nav_high;
   test::fill_nav(nav_high, high, t, t + 10 * kScanPeriodNs);
-  const HeightEstimate gone = pipeline.process(world.scan_from(high, mount, t), nav_high).height;
+  const HeightEstimate gone = pipeline->process(world.scan_from(high, mount, t), nav_high).height;
   CHECK_FALSE(gone.valid());
   CHECK(gone.status == HeightStatus::kTooHigh);
   t += 10 * kScanPeriodNs;
   NavBuffer nav_back;
   test::fill_nav(nav_back, low, t, t + 10 * kScanPeriodNs);
-  const HeightEstimate back = pipeline.process(world.scan_from(low, mount, t), nav_back).height;
+  const HeightEstimate back = pipeline->process(world.scan_from(low, mount, t), nav_back).height;
   REQUIRE(back.valid());
   CHECK(back.height_m == Approx(3.0).margin(0.005));
 }
 
 TEST_CASE("terrain method: hovering where it never flew, a height with the slope's uncertainty") {
-  Mount mount;
-  mount.kappa_rad = 12.0 * kDegToRad;
-  PipelineConfig config;
-  config.mount = mount;
-  config.height_method = HeightMethod::kTerrain;
-  Pipeline pipeline(config);
+  const Mount mount = tilted();
+  const std::unique_ptr<Pipeline> pipeline = pipeline_for(mount, HeightMethod::kTerrain);
   test::World world;
   const Pose hover = level_pose(3.0);
   NavBuffer nav;
   test::fill_nav(nav, hover, 0, 50 * kScanPeriodNs);
   HeightEstimate h;
-  for (int i = 0; i < 40; ++i) h = pipeline.process(world.scan_from(hover, mount, i * kScanPeriodNs), nav).height;
+  for (int i = 0; i < 40; ++i) h = pipeline->process(world.scan_from(hover, mount, i * kScanPeriodNs), nav).height;
   // One scan line 14.1 m ahead says nothing about a slope between there and
   // below: the height is the scan's, with the 3 deg slope prior over 14.1 m
   // (0.74 m) and the unseen-ground 0.15 m in its sigma.
@@ -132,15 +134,15 @@ TEST_CASE("no navigation and a steep attitude are named as the reason") {
   Mount mount;
   PipelineConfig config;
   config.mount = mount;
-  Pipeline pipeline(config);
+  const std::unique_ptr<Pipeline> pipeline = std::make_unique<Pipeline>(config);
   test::World world;
   NavBuffer empty;
-  const HeightEstimate no_nav = pipeline.process(world.scan_from(level_pose(3.0), mount, 0), empty).height;
+  const HeightEstimate no_nav = pipeline->process(world.scan_from(level_pose(3.0), mount, 0), empty).height;
   CHECK(no_nav.status == HeightStatus::kNoNavigation);
   NavBuffer steep_nav;
   const Pose steep = level_pose(3.0, 0, -40, 0);  // nose 40 deg down
   test::fill_nav(steep_nav, steep, 0, 2 * kScanPeriodNs);
-  const HeightEstimate steep_h = pipeline.process(world.scan_from(steep, mount, 0), steep_nav).height;
+  const HeightEstimate steep_h = pipeline->process(world.scan_from(steep, mount, 0), steep_nav).height;
   CHECK(steep_h.status == HeightStatus::kTooSteep);
   CHECK(std::string(to_string(steep_h.status)) == "too steep");
 }
