@@ -10,12 +10,17 @@
 // callgrind's client requests (run with --instr-atstart=no --collect-atstart=no:
 // the 28 minutes between run uninstrumented, at a fraction of the cost); it
 // dumps one profile per minute, "first-minute" and "last-minute".
+// patrol replays bench/patrol.toml (seven laps over the same gate) through the
+// whole OnboardChain, counted by client requests around each chain call (run
+// with --instr-atstart=no --collect-atstart=no), and dumps one profile per lap,
+// "lap-1" .. "lap-7"; it prints "lap K SCANS" per lap.
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <memory>
+#include <vector>
 
 #include "flight.hpp"
 #include "onboard_chain.hpp"
@@ -70,7 +75,51 @@ int flat_cost(double minutes) {
               static_cast<long long>(pipeline->boxes().boxes_retired()));
   return 0;
 }
+
+// The whole chain over the patrol, one profile per lap.
+int patrol() {
+  const slant::sim::Scenario s = slant::bench::patrol_scenario();
+  const slant::Config config = slant::bench::config_for(s);
+  const slant::bench::Laps laps = slant::bench::laps_of(s);
+  const slant::bench::WireFlight w = slant::bench::wire_flight(s);
+  std::vector<long> lap_scans(static_cast<std::size_t>(laps.count), 0);
+  slant::OnboardChain chain(config, {});
+  int lap = 0;
+  CALLGRIND_START_INSTRUMENTATION;
+  for (const auto& r : w.records) {
+    const int k = laps.lap_of(r.t_ns);
+    if (k != lap) {
+      char name[32];
+      std::snprintf(name, sizeof name, "lap-%d", lap + 1);
+      CALLGRIND_DUMP_STATS_AT(name);
+      lap = k;
+    }
+    CALLGRIND_TOGGLE_COLLECT;
+    if (r.channel == 1) {
+      const std::uint64_t before = chain.counters().scans_processed;
+      chain.scanner_bytes(w.bytes.data() + r.offset, r.size, r.t_ns);
+      lap_scans[static_cast<std::size_t>(lap)] += static_cast<long>(chain.counters().scans_processed - before);
+    } else {
+      chain.nav_datagram(w.bytes.data() + r.offset, r.size, r.t_ns);
+    }
+    CALLGRIND_TOGGLE_COLLECT;
+  }
+  char name[32];
+  std::snprintf(name, sizeof name, "lap-%d", lap + 1);
+  CALLGRIND_DUMP_STATS_AT(name);
+  std::printf("scans %llu\nboxes_created %llu\nboxes_merged %llu\nboxes_retired %llu\n",
+              static_cast<unsigned long long>(chain.counters().scans_processed),
+              static_cast<unsigned long long>(chain.pipeline().boxes().boxes_created()),
+              static_cast<unsigned long long>(chain.pipeline().boxes().boxes_merged()),
+              static_cast<unsigned long long>(chain.pipeline().boxes().boxes_retired()));
+  for (std::size_t k = 0; k < lap_scans.size(); ++k) std::printf("lap %zu %ld\n", k + 1, lap_scans[k]);
+  return 0;
+}
 #else
+int patrol() {
+  std::fprintf(stderr, "slant-bench-callgrind: built without valgrind/callgrind.h (Debian: valgrind)\n");
+  return 1;
+}
 int flat_cost(double) {
   std::fprintf(stderr, "slant-bench-callgrind: built without valgrind/callgrind.h (Debian: valgrind)\n");
   return 1;
@@ -83,9 +132,11 @@ int main(int argc, char** argv) {
   if (argc < 2 || argc > 3) {
     std::fprintf(stderr,
                  "usage: slant-bench-callgrind pipeline|scip|replay [ROUNDS]\n"
-                 "       slant-bench-callgrind flatcost [MINUTES]\n");
+                 "       slant-bench-callgrind flatcost [MINUTES]\n"
+                 "       slant-bench-callgrind patrol\n");
     return 2;
   }
+  if (std::strcmp(argv[1], "patrol") == 0) return patrol();
   if (std::strcmp(argv[1], "flatcost") == 0) {
     const double minutes = argc == 3 ? std::atof(argv[2]) : 30.0;
     if (!(minutes >= 2.0)) {

@@ -54,6 +54,33 @@ sim::Scenario long_clutter_scenario(double duration_s, double spacing_m) {
   return s;
 }
 
+sim::Scenario patrol_scenario() {
+  return sim::load_scenario(SLANT_SOURCE_DIR "/bench/patrol.toml");
+}
+
+Laps laps_of(const sim::Scenario& s) {
+  Laps laps;
+  const auto& w = s.flight.waypoints;
+  double length_m = 0.0;
+  int returns = 0;
+  for (std::size_t i = 1; i < w.size(); ++i) {
+    length_m += std::sqrt((w[i][0] - w[i - 1][0]) * (w[i][0] - w[i - 1][0]) +
+                          (w[i][1] - w[i - 1][1]) * (w[i][1] - w[i - 1][1]) +
+                          (w[i][2] - w[i - 1][2]) * (w[i][2] - w[i - 1][2]));
+    if (w[i] == w.front()) ++returns;
+  }
+  laps.count = std::max(1, returns);
+  laps.period_s = length_m / laps.count / s.flight.speed_mps;
+  laps.start_s = s.flight.start_hold_s;
+  return laps;
+}
+
+int Laps::lap_of(std::int64_t t_ns) const {
+  if (!(period_s > 0.0)) return 0;
+  const double k = std::floor((static_cast<double>(t_ns) * 1e-9 - start_s) / period_s);
+  return static_cast<int>(std::clamp(k, 0.0, static_cast<double>(count - 1)));
+}
+
 Config config_for(const sim::Scenario& s) {
   Config c;
   c.pipeline.mount.kappa_rad = s.mount.kappa_deg * kDeg;

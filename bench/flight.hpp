@@ -26,6 +26,24 @@ sim::Scenario clutter_scenario();
 // for `duration_s`: a long flight over fresh obstacles (boxes far behind retire).
 sim::Scenario long_clutter_scenario(double duration_s, double spacing_m = 100.0);
 
+// The patrol every revisit benchmark flies: bench/patrol.toml (the same gate and
+// clutter, seven laps of a 160 m rectangle, 11 200 scans), where the same boxes
+// are hit again on every lap.
+sim::Scenario patrol_scenario();
+
+// Laps of a flight whose waypoints go round: how often the path comes back to
+// its first waypoint (1 for a flight that does not), and the time of one lap
+// (path length / laps / speed; the start hold comes before the first lap).
+struct Laps {
+  int count = 1;
+  double period_s = 0.0;
+  double start_s = 0.0;  // flight.start_hold_s
+  // The lap a moment of the flight falls in: 0 .. count - 1 (a final hover
+  // counts with the last lap).
+  int lap_of(std::int64_t t_ns) const;
+};
+Laps laps_of(const sim::Scenario& s);
+
 // The pipeline configuration that matches a scenario's mount.
 Config config_for(const sim::Scenario& s);
 
