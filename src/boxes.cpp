@@ -9,6 +9,9 @@ namespace slant {
 namespace {
 constexpr std::int64_t kMaxCellsPerBox = 64;  // bigger shells go to the short "large" list
 constexpr std::size_t kMaxLarge = 256;
+// A box is looked at again this much before the aircraft could have taken it
+// past the retire distance (far more than the rounding of the distances).
+constexpr double kDueMarginM = 1e-6;
 
 std::size_t next_pow2(std::size_t v) {
   std::size_t p = 1;
@@ -134,6 +137,11 @@ BoxMerger::BoxMerger(const BoxConfig& config) : config_(config) {
   const auto cap = static_cast<std::size_t>(std::max(config_.capacity, 1));
   pool_.resize(cap);
   registered_.resize(cap);
+  indexed_.resize(cap);
+  serial_.assign(cap, 0);
+  due_.reserve(4 * cap);
+  retiring_.reserve(cap);
+  rescheduled_.reserve(cap);
   alive_.reserve(cap);
   alive_pos_.assign(cap, -1);
   free_.reserve(cap);
@@ -143,6 +151,8 @@ BoxMerger::BoxMerger(const BoxConfig& config) : config_(config) {
   cells_.resize(next_pow2(cap * 8));
   while ((std::size_t{1} << (64 - cell_shift_)) < cells_.size()) --cell_shift_;
   entries_.resize(cap * 32);
+  live_entries_.resize(cap * 32);
+  seen_.assign(cap, 0);
 }
 
 bool BoxMerger::in_shell(const Box& b, const Eigen::Vector3d& p, double margin) const {
@@ -178,12 +188,23 @@ BoxMerger::Cell* BoxMerger::find_cell(std::int32_t x, std::int32_t y, bool creat
       c.key = key;
       c.stamp = generation_;
       c.head = -1;
+      c.live = -1;
       ++cells_used_;
       return &c;
     }
     if (c.key == key) return &c;
   }
   return nullptr;
+}
+
+std::int32_t BoxMerger::new_live_entry() {
+  if (free_live_ >= 0) {
+    const std::int32_t e = free_live_;
+    free_live_ = live_entries_[static_cast<std::size_t>(e)].next;
+    return e;
+  }
+  if (live_top_ >= live_entries_.size()) return -1;
+  return static_cast<std::int32_t>(live_top_++);
 }
 
 void BoxMerger::register_box(int slot) {
@@ -193,23 +214,57 @@ void BoxMerger::register_box(int slot) {
   const CellRange now = shell_cells(pool_[s], margin);
   registered_[s] = now;
   if (now.cells() > kMaxCellsPerBox) {
+    // Its cells of before keep it (until it is freed).
     if (old.cells() <= kMaxCellsPerBox || std::find(large_.begin(), large_.end(), slot) == large_.end()) {
       if (large_.size() < kMaxLarge) large_.push_back(slot); else index_overflow_ = true;
     }
     return;
   }
+  indexed_[s] = now;
   for (std::int32_t x = now.x0; x <= now.x1; ++x) {
     for (std::int32_t y = now.y0; y <= now.y1; ++y) {
       if (old.contains(x, y)) continue;
       Cell* c = find_cell(x, y, true);
-      if (c == nullptr || entries_used_ >= entries_.size()) {
+      // The live lists never hold more than the registrations.
+      const std::int32_t e = c == nullptr || entries_used_ >= entries_.size() ? -1 : new_live_entry();
+      if (e < 0) {
         index_overflow_ = true;
         return;
       }
       entries_[entries_used_] = Entry{slot, c->head};
       c->head = static_cast<std::int32_t>(entries_used_++);
+      live_entries_[static_cast<std::size_t>(e)] = Entry{slot, c->live};
+      c->live = e;
     }
   }
+}
+
+void BoxMerger::unlink(Cell& c, int slot) {
+  for (std::int32_t* link = &c.live; *link >= 0; link = &live_entries_[static_cast<std::size_t>(*link)].next) {
+    const std::int32_t e = *link;
+    if (live_entries_[static_cast<std::size_t>(e)].slot != slot) continue;
+    *link = live_entries_[static_cast<std::size_t>(e)].next;
+    live_entries_[static_cast<std::size_t>(e)].next = free_live_;
+    free_live_ = e;
+    return;
+  }
+}
+
+void BoxMerger::unregister_box(int slot) {
+  const auto s = static_cast<std::size_t>(slot);
+  // After an overflow the index is rebuilt at the end of the scan anyway.
+  if (!index_overflow_) {
+    const CellRange r = indexed_[s];
+    for (std::int32_t x = r.x0; x <= r.x1; ++x) {
+      for (std::int32_t y = r.y0; y <= r.y1; ++y) {
+        if (Cell* c = find_cell(x, y, false)) unlink(*c, slot);
+      }
+    }
+  }
+  // A large box stays on the large list (skipped while its slot is free, and
+  // not listed twice should the slot's next box grow large): until the rebuild.
+  indexed_[s] = CellRange{};
+  registered_[s] = CellRange{};
 }
 
 void BoxMerger::rebuild_index() {
@@ -219,10 +274,13 @@ void BoxMerger::rebuild_index() {
   }
   cells_used_ = 0;
   entries_used_ = 0;
+  live_top_ = 0;
+  free_live_ = -1;
   large_.clear();
   index_overflow_ = false;
   for (std::int32_t slot : alive_) {
     registered_[static_cast<std::size_t>(slot)] = CellRange{};
+    indexed_[static_cast<std::size_t>(slot)] = CellRange{};
     register_box(slot);
   }
 }
@@ -248,10 +306,14 @@ int BoxMerger::new_box(const Eigen::Vector3d& p) {
   b.first_scan = b.last_scan = scan_;
   b.scans_hit = 1;
   b.n_columns = 0;
+  b.revision = next_revision_++;
   alive_pos_[static_cast<std::size_t>(slot)] = static_cast<std::int32_t>(alive_.size());
   alive_.push_back(slot);
   registered_[static_cast<std::size_t>(slot)] = CellRange{};
+  indexed_[static_cast<std::size_t>(slot)] = CellRange{};
   register_box(slot);
+  serial_[static_cast<std::size_t>(slot)] = next_serial_++;
+  schedule(slot, flown_m_);  // looked at by this scan's end_scan, as every new box
   touched_.push_back(slot);
   ++created_;
   return slot;
@@ -259,6 +321,8 @@ int BoxMerger::new_box(const Eigen::Vector3d& p) {
 
 void BoxMerger::free_box(int slot) {
   const auto s = static_cast<std::size_t>(slot);
+  unregister_box(slot);
+  serial_[s] = 0;  // its retire check goes stale
   const std::int32_t pos = alive_pos_[s];
   const std::int32_t moved = alive_.back();
   alive_[static_cast<std::size_t>(pos)] = moved;
@@ -267,6 +331,34 @@ void BoxMerger::free_box(int slot) {
   alive_pos_[s] = -1;
   free_.push_back(slot);
   if (last_slot_ == slot) last_slot_ = -1;
+}
+
+bool BoxMerger::any_large_in_shell(const Eigen::Vector3d& p) const {
+  for (std::int32_t slot : large_) {
+    if (alive_pos_[static_cast<std::size_t>(slot)] >= 0 &&
+        in_shell(pool_[static_cast<std::size_t>(slot)], p, config_.growing_m)) {
+      return true;
+    }
+  }
+  return false;
+}
+
+// The first box in reach in the order of the registrations of the cell, then
+// the large list: what a point joins when more than one box could take it.
+int BoxMerger::find_box_by_registration(const Eigen::Vector3d& p, const Cell* c) {
+  const double g = config_.growing_m;
+  for (std::int32_t e = c ? c->head : -1; e >= 0; e = entries_[static_cast<std::size_t>(e)].next) {
+    const std::int32_t slot = entries_[static_cast<std::size_t>(e)].slot;
+    if (alive_pos_[static_cast<std::size_t>(slot)] >= 0 && in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) {
+      return slot;
+    }
+  }
+  for (std::int32_t slot : large_) {
+    if (alive_pos_[static_cast<std::size_t>(slot)] >= 0 && in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) {
+      return slot;
+    }
+  }
+  return -1;
 }
 
 int BoxMerger::find_box(const Eigen::Vector3d& p) {
@@ -281,20 +373,18 @@ int BoxMerger::find_box(const Eigen::Vector3d& p) {
   const double inv = 1.0 / config_.cell_m;
   const Cell* c = find_cell(static_cast<std::int32_t>(std::floor(p.x() * inv)),
                             static_cast<std::int32_t>(std::floor(p.y() * inv)), false);
-  if (c != nullptr) {
-    for (std::int32_t e = c->head; e >= 0; e = entries_[static_cast<std::size_t>(e)].next) {
-      const std::int32_t slot = entries_[static_cast<std::size_t>(e)].slot;
-      if (alive_pos_[static_cast<std::size_t>(slot)] >= 0 && in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) {
-        return slot;
-      }
-    }
+  // The live list of the cell holds every small box whose shell can hold p, in
+  // the order of their registrations; a large box in reach may also sit in the
+  // registrations of the cell from a slot's earlier box: then the order of the
+  // registrations decides.
+  int found = -1;
+  for (std::int32_t e = c ? c->live : -1; e >= 0 && found < 0; e = live_entries_[static_cast<std::size_t>(e)].next) {
+    const std::int32_t slot = live_entries_[static_cast<std::size_t>(e)].slot;
+    if (in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) found = slot;
   }
-  for (std::int32_t slot : large_) {
-    if (alive_pos_[static_cast<std::size_t>(slot)] >= 0 && in_shell(pool_[static_cast<std::size_t>(slot)], p, g)) {
-      return slot;
-    }
-  }
-  return -1;
+  if (large_.empty()) return found;
+  if (!any_large_in_shell(p)) return found;
+  return find_box_by_registration(p, c);
 }
 
 void BoxMerger::begin_scan(std::int64_t scan_index) {
@@ -315,6 +405,7 @@ std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p, const Eigen::Vector
     b.max_ned = b.max_ned.cwiseMax(p);
     b.sum_ned += p;
     ++b.hits;
+    b.revision = next_revision_++;
     if (b.last_scan != scan_) {
       b.last_scan = scan_;
       ++b.scans_hit;
@@ -327,56 +418,153 @@ std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p, const Eigen::Vector
   return pool_[static_cast<std::size_t>(slot)].id;
 }
 
-bool BoxMerger::merge_neighbours(int slot) {
+// The box `slot` merges with next: none (-1) when no other box is within
+// combining_m. The live lists give every candidate; when there is more than
+// one, the first in the order of the registrations is taken (cells by x, then
+// y; each cell newest registration first; then the large list).
+int BoxMerger::merge_partner(int slot) {
   const double m = config_.combining_m;
-  bool any = false;
-  for (bool merged = true; merged;) {  // ends: each round removes one box
-    merged = false;
-    Box& a = pool_[static_cast<std::size_t>(slot)];
-    const auto try_merge = [&](std::int32_t other) {
-      if (other == slot || alive_pos_[static_cast<std::size_t>(other)] < 0) return false;
-      Box& b = pool_[static_cast<std::size_t>(other)];
-      if (box_gap(a, b) >= m) return false;
-      a.id = std::min(a.id, b.id);
-      a.min_ned = a.min_ned.cwiseMin(b.min_ned);
-      a.max_ned = a.max_ned.cwiseMax(b.max_ned);
-      a.sum_ned += b.sum_ned;
-      a.hits += b.hits;
-      a.first_scan = std::min(a.first_scan, b.first_scan);
-      a.last_scan = std::max(a.last_scan, b.last_scan);
-      a.scans_hit = std::max(a.scans_hit, b.scans_hit);
-      for (int k = 0; k < b.n_columns; ++k) add_to_column(a, b.columns[static_cast<std::size_t>(k)]);
-      free_box(other);
-      ++merged_;
-      register_box(slot);
-      return true;
-    };
-    const CellRange r = shell_cells(a, m);
-    if (index_overflow_ || r.cells() > kMaxCellsPerBox) {
-      for (std::size_t i = 0; i < alive_.size() && !merged; ++i) merged = try_merge(alive_[i]);
-    } else {
-      for (std::int32_t x = r.x0; x <= r.x1 && !merged; ++x) {
-        for (std::int32_t y = r.y0; y <= r.y1 && !merged; ++y) {
-          const Cell* c = find_cell(x, y, false);
-          for (std::int32_t e = c ? c->head : -1; e >= 0 && !merged; e = entries_[static_cast<std::size_t>(e)].next) {
-            merged = try_merge(entries_[static_cast<std::size_t>(e)].slot);
-          }
-        }
-      }
-      for (std::size_t i = 0; i < large_.size() && !merged; ++i) merged = try_merge(large_[i]);
+  const Box& a = pool_[static_cast<std::size_t>(slot)];
+  const auto near = [&](std::int32_t other) {
+    if (other == slot || alive_pos_[static_cast<std::size_t>(other)] < 0) return false;
+    ++merge_candidates_;
+    return box_gap(a, pool_[static_cast<std::size_t>(other)]) < m;
+  };
+  const CellRange r = shell_cells(a, m);
+  if (index_overflow_ || r.cells() > kMaxCellsPerBox) {
+    for (std::int32_t other : alive_) {
+      if (near(other)) return other;
     }
-    any = any || merged;
+    return -1;
+  }
+  if (++seen_stamp_ == 0) {
+    std::fill(seen_.begin(), seen_.end(), 0u);
+    seen_stamp_ = 1;
+  }
+  int first = -1, count = 0;
+  for (std::int32_t x = r.x0; x <= r.x1 && count < 2; ++x) {
+    for (std::int32_t y = r.y0; y <= r.y1 && count < 2; ++y) {
+      const Cell* c = find_cell(x, y, false);
+      for (std::int32_t e = c ? c->live : -1; e >= 0 && count < 2; e = live_entries_[static_cast<std::size_t>(e)].next) {
+        const std::int32_t other = live_entries_[static_cast<std::size_t>(e)].slot;
+        if (seen_[static_cast<std::size_t>(other)] == seen_stamp_) continue;
+        seen_[static_cast<std::size_t>(other)] = seen_stamp_;
+        if (near(other)) { first = other; ++count; }
+      }
+    }
+  }
+  for (std::size_t i = 0; i < large_.size() && count < 2; ++i) {
+    const std::int32_t other = large_[i];
+    if (seen_[static_cast<std::size_t>(other)] == seen_stamp_) continue;
+    seen_[static_cast<std::size_t>(other)] = seen_stamp_;
+    if (near(other)) { first = other; ++count; }
+  }
+  if (count < 2) return first;
+  for (std::int32_t x = r.x0; x <= r.x1; ++x) {
+    for (std::int32_t y = r.y0; y <= r.y1; ++y) {
+      const Cell* c = find_cell(x, y, false);
+      for (std::int32_t e = c ? c->head : -1; e >= 0; e = entries_[static_cast<std::size_t>(e)].next) {
+        const std::int32_t other = entries_[static_cast<std::size_t>(e)].slot;
+        if (near(other)) return other;
+      }
+    }
+  }
+  for (std::int32_t other : large_) {
+    if (near(other)) return other;
+  }
+  return -1;  // not reached: the candidates above are among these
+}
+
+bool BoxMerger::merge_neighbours(int slot) {
+  bool any = false;
+  for (int other = merge_partner(slot); other >= 0; other = merge_partner(slot)) {  // each round removes one box
+    Box& a = pool_[static_cast<std::size_t>(slot)];
+    const Box& b = pool_[static_cast<std::size_t>(other)];
+    a.revision = next_revision_++;
+    a.id = std::min(a.id, b.id);
+    a.min_ned = a.min_ned.cwiseMin(b.min_ned);
+    a.max_ned = a.max_ned.cwiseMax(b.max_ned);
+    a.sum_ned += b.sum_ned;
+    a.hits += b.hits;
+    a.first_scan = std::min(a.first_scan, b.first_scan);
+    a.last_scan = std::max(a.last_scan, b.last_scan);
+    a.scans_hit = std::max(a.scans_hit, b.scans_hit);
+    for (int k = 0; k < b.n_columns; ++k) add_to_column(a, b.columns[static_cast<std::size_t>(k)]);
+    free_box(other);
+    ++merged_;
+    register_box(slot);
+    any = true;
   }
   return any;
 }
 
+void BoxMerger::schedule(int slot, double due_m) {
+  if (due_.size() == due_.capacity()) {
+    rebuild_schedule();  // stale checks piled up: every box is looked at once more
+    return;
+  }
+  due_.push_back(Due{due_m, serial_[static_cast<std::size_t>(slot)], slot});
+  std::push_heap(due_.begin(), due_.end());
+}
+
+void BoxMerger::rebuild_schedule() {
+  due_.clear();
+  for (std::int32_t slot : alive_) {
+    due_.push_back(Due{flown_m_, serial_[static_cast<std::size_t>(slot)], slot});
+  }
+  std::make_heap(due_.begin(), due_.end());
+}
+
 void BoxMerger::retire_far(const Eigen::Vector3d& aircraft_ned) {
-  for (std::size_t i = alive_.size(); i-- > 0;) {
-    const std::int32_t slot = alive_[i];
-    if (horizontal_distance(pool_[static_cast<std::size_t>(slot)], aircraft_ned) > config_.retire_distance_m) {
-      free_box(slot);
-      ++retired_;
+  const double limit = config_.retire_distance_m;
+  retiring_.clear();
+  if (!aircraft_ned.head<2>().allFinite()) {
+    // No distance flown to go by: every box is looked at (none is retired by a
+    // NaN position; an infinite one retires them all).
+    for (std::int32_t slot : alive_) {
+      ++retire_checks_;
+      if (horizontal_distance(pool_[static_cast<std::size_t>(slot)], aircraft_ned) > limit) retiring_.push_back(slot);
     }
+  } else {
+    const Eigen::Vector2d here = aircraft_ned.head<2>();
+    if (have_aircraft_) flown_m_ += std::hypot(here.x() - last_aircraft_.x(), here.y() - last_aircraft_.y());
+    last_aircraft_ = here;
+    have_aircraft_ = true;
+    // A box at distance d is at most d + (distance flown since) away later:
+    // it is looked at again once the aircraft has flown limit - d.
+    rescheduled_.clear();
+    while (!due_.empty() && due_.front().due_m <= flown_m_) {
+      std::pop_heap(due_.begin(), due_.end());
+      const Due d = due_.back();
+      due_.pop_back();
+      if (serial_[static_cast<std::size_t>(d.slot)] != d.revision_key) continue;  // freed since
+      ++retire_checks_;
+      const double dist = horizontal_distance(pool_[static_cast<std::size_t>(d.slot)], aircraft_ned);
+      if (dist > limit) {
+        retiring_.push_back(d.slot);
+      } else {
+        const double ahead = dist <= limit ? limit - dist - kDueMarginM : 0.1;  // NaN: soon again
+        rescheduled_.push_back(Due{flown_m_ + std::max(ahead, 0.0), d.revision_key, d.slot});
+      }
+    }
+    for (const Due& d : rescheduled_) {
+      if (due_.size() == due_.capacity()) {
+        rebuild_schedule();
+        break;
+      }
+      due_.push_back(d);
+      std::push_heap(due_.begin(), due_.end());
+    }
+  }
+  // Freed in the order a sweep over the alive list from its back frees them
+  // (each free moves the last box into the freed place): the list's order, and
+  // so everything that walks it, is what that sweep leaves.
+  std::sort(retiring_.begin(), retiring_.end(), [this](std::int32_t a, std::int32_t b) {
+    return alive_pos_[static_cast<std::size_t>(a)] > alive_pos_[static_cast<std::size_t>(b)];
+  });
+  for (std::int32_t slot : retiring_) {
+    free_box(slot);
+    ++retired_;
   }
 }
 
