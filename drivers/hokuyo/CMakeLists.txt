@@ -2,6 +2,7 @@
 add_library(slant_hokuyo
   src/reply.cpp
   src/parser.cpp
+  src/scan_decode.cpp
   src/encoder.cpp
   src/sensor_info.cpp
   src/clock.cpp

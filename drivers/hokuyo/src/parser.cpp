@@ -45,6 +45,19 @@ void ScipParser::feed(const char* data, std::size_t n) {
   counters_.bytes_total += n;
   std::size_t i = 0;
   while (i < n) {
+    if (state_ == State::kScanData && line_len_ == 0) {
+      // A whole data line in the input: checked (and copied) straight from it,
+      // as on_scan_data would; anything else takes the general path below.
+      const std::size_t block = std::min(kScanBlockChars, expected_chars_ - received_chars_);
+      if (n - i >= block + 2 && data[i + block + 1] == '\n' &&
+          check_data_line(data + i, block, data[i + block], data_buf_ + received_chars_) == LineVerdict::kOk) {
+        accept_data_line(block);
+        offset_ += block + 2;
+        i += block + 2;
+        line_start_ = offset_;
+        continue;
+      }
+    }
     const void* lf = std::memchr(data + i, '\n', n - i);
     const std::size_t end = lf ? static_cast<std::size_t>(static_cast<const char*>(lf) - data) : n;
     // Copy the bytes before the LF into the line buffer, handling overflow.
@@ -372,20 +385,23 @@ void ScipParser::on_scan_data(std::string_view line, std::uint64_t off) {
     reject(ScipErrorReason::kBadLength, line, off, true);
     return;
   }
-  const std::string_view payload = line.substr(0, block);
-  if (line[block] != sum_char(payload)) {
-    reject(ScipErrorReason::kBadSum, line, off, true);
-    return;
-  }
-  for (char ch : payload) {
-    if (!is_encoded_char(ch)) {
+  switch (check_data_line(line.data(), block, line[block], data_buf_ + received_chars_)) {
+    case LineVerdict::kBadSum:
+      reject(ScipErrorReason::kBadSum, line, off, true);
+      return;
+    case LineVerdict::kBadChar:
       reject(ScipErrorReason::kBadChar, line, off, true);
       return;
-    }
+    case LineVerdict::kOk:
+      break;
   }
-  std::memcpy(data_buf_ + received_chars_, payload.data(), block);
+  accept_data_line(block);
+}
+
+// A data line of `block` chars passed its checks (its chars are in data_buf_).
+void ScipParser::accept_data_line(std::size_t block) {
   received_chars_ += block;
-  reply_bytes_ += line.size() + 1;
+  reply_bytes_ += block + 2;  // payload, sum char, LF
   ++data_line_index_;
   if (received_chars_ == expected_chars_) state_ = State::kScanEnd;
 }
@@ -410,24 +426,20 @@ void ScipParser::deliver_scan() {
   scan_.t_step0_ns = 0;
   scan_.has_intensity = c == ScipCommand::kME;
   const int cpv = chars_per_value_;
-  const char* p = data_buf_;
-  for (int i = 0; i < count; ++i) {
-    const auto idx = static_cast<std::size_t>(i);
-    std::uint32_t v = 0;
-    decode_chars(p, cpv, v);  // chars were range-checked line by line
-    scan_.range_mm[idx] = v;
-    p += cpv;
-    if (scan_.has_intensity) {
-      decode_chars(p, cpv, v);
-      scan_.intensity[idx] = v;
-      p += cpv;
-    } else {
-      scan_.intensity[idx] = 0;
-    }
+  // The chars were checked line by line. Past the values the arrays are 0;
+  // only what the scan before wrote there needs clearing.
+  const int stride = scan_.has_intensity ? 2 * cpv : cpv;
+  decode_values(data_buf_, count, cpv, stride, scan_.range_mm.data());
+  if (range_zero_from_ > count) {
+    std::fill(scan_.range_mm.begin() + count, scan_.range_mm.begin() + range_zero_from_, 0u);
   }
-  const auto n = static_cast<std::size_t>(count);
-  std::fill(scan_.range_mm.begin() + static_cast<std::ptrdiff_t>(n), scan_.range_mm.end(), 0u);
-  std::fill(scan_.intensity.begin() + static_cast<std::ptrdiff_t>(n), scan_.intensity.end(), 0u);
+  range_zero_from_ = count;
+  const int intensities = scan_.has_intensity ? count : 0;
+  if (scan_.has_intensity) decode_values(data_buf_ + cpv, count, cpv, stride, scan_.intensity.data());
+  if (intensity_zero_from_ > intensities) {
+    std::fill(scan_.intensity.begin() + intensities, scan_.intensity.begin() + intensity_zero_from_, 0u);
+  }
+  intensity_zero_from_ = intensities;
   ++counters_.scans_ok;
   counters_.bytes_delivered += reply_bytes_;
   reply_bytes_ = 0;

@@ -8,6 +8,7 @@
 #include <string_view>
 
 #include "slant/hokuyo/reply.hpp"
+#include "slant/hokuyo/scan_decode.hpp"
 #include "slant/scan.hpp"
 
 namespace slant::hokuyo {
@@ -70,6 +71,7 @@ class ScipParser {
   void on_status(std::string_view line, std::uint64_t off);
   void on_timestamp(std::string_view line, std::uint64_t off);
   void on_scan_data(std::string_view line, std::uint64_t off);
+  void accept_data_line(std::size_t block);
   void on_scan_end(std::string_view line, std::uint64_t off);
   void on_reply_line(std::string_view line, std::uint64_t off);
   void deliver_scan();
@@ -111,8 +113,11 @@ class ScipParser {
   int chars_per_value_ = 3;
   std::size_t expected_chars_ = 0;
   std::size_t received_chars_ = 0;
-  char data_buf_[kMaxScanChars] = {};
+  char data_buf_[kMaxScanChars + kDecodePadding] = {};
   Scan scan_;
+  // Values of scan_ from these indices on are 0 (what the last scan left).
+  int range_zero_from_ = 0;
+  int intensity_zero_from_ = 0;
 
   // Non-scan reply lines: payloads copied here, views into it.
   char text_buf_[kMaxReplyLines * kMaxLineLength] = {};
