@@ -16,25 +16,118 @@ const char* to_string(GateState s) {
   return "?";
 }
 
+// Grid cells a little wider than the joining distance: two points closer than
+// it are in neighbouring cells (or the same) whatever the rounding.
+std::int32_t GateTracker::grid_coordinate(double v, double join_m) {
+  return static_cast<std::int32_t>(std::floor(v / (join_m * 1.001)));
+}
+
+GateTracker::GridCell* GateTracker::grid_cell(std::int32_t x, std::int32_t y, bool create) {
+  const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(x)) << 32) |
+                            static_cast<std::uint32_t>(y);
+  std::size_t i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - kGridBits));
+  for (std::size_t probe = 0; probe < kGridCells; ++probe, i = (i + 1) & (kGridCells - 1)) {
+    GridCell& c = grid_[i];
+    if (c.stamp != grid_stamp_) {
+      if (!create || grid_used_ >= kGridCells * 3 / 4) return nullptr;  // keep probes short
+      ++grid_used_;
+      c.key = key;
+      c.stamp = grid_stamp_;
+      c.head = -1;
+      return &c;
+    }
+    if (c.key == key) return &c;
+  }
+  return nullptr;
+}
+
+void GateTracker::grid_insert(int k, double join_m) {
+  if (grid_full_) return;
+  const Pillar& p = pillars_[static_cast<std::size_t>(k)];
+  const auto ks = static_cast<std::size_t>(k);
+  grid_x_[ks] = grid_coordinate(p.center_ne.x(), join_m);
+  grid_y_[ks] = grid_coordinate(p.center_ne.y(), join_m);
+  GridCell* c = grid_cell(grid_x_[ks], grid_y_[ks], true);
+  if (c == nullptr) {
+    grid_full_ = true;  // the rest of this scan searches the stacks one by one
+    return;
+  }
+  grid_next_[ks] = c->head;
+  c->head = static_cast<std::int16_t>(k);
+}
+
+void GateTracker::grid_move(int k, double join_m) {
+  if (grid_full_) return;
+  const Pillar& p = pillars_[static_cast<std::size_t>(k)];
+  const auto ks = static_cast<std::size_t>(k);
+  if (grid_coordinate(p.center_ne.x(), join_m) == grid_x_[ks] &&
+      grid_coordinate(p.center_ne.y(), join_m) == grid_y_[ks]) {
+    return;
+  }
+  GridCell* c = grid_cell(grid_x_[ks], grid_y_[ks], false);
+  if (c == nullptr) return;
+  for (std::int16_t* link = &c->head; *link >= 0; link = &grid_next_[static_cast<std::size_t>(*link)]) {
+    if (*link == k) {
+      *link = grid_next_[ks];
+      break;
+    }
+  }
+  grid_insert(k, join_m);
+}
+
 int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan) {
   int n = 0;
+  if (++grid_stamp_ == 0) {  // stamps wrapped: clear them once
+    for (GridCell& c : grid_) c.stamp = 0;
+    grid_stamp_ = 1;
+  }
+  grid_used_ = 0;
+  grid_full_ = false;
+  if (cores_.size() < static_cast<std::size_t>(boxes.capacity())) cores_.resize(static_cast<std::size_t>(boxes.capacity()));
   for (int i = 0; i < boxes.size(); ++i) {
     const Box& b = boxes[i];
     if (b.hits < 2) continue;
-    const PillarCore core = pillar_core(b, config_.pillar_width_m);
+    CachedCore& cached = cores_[static_cast<std::size_t>(boxes.slot(i))];
+    if (cached.revision != b.revision) {
+      cached.core = pillar_core(b, config_.pillar_width_m);
+      cached.revision = b.revision;
+    }
+    const PillarCore& core = cached.core;
     if (!core.ok || core.footprint_m > config_.max_footprint_m) continue;
-    // Join the stack at the same spot, or start one.
-    Pillar* p = nullptr;
-    for (int k = 0; k < n && p == nullptr; ++k) {
-      if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < 2.0 * config_.pillar_width_m + 0.1) {
-        p = &pillars_[static_cast<std::size_t>(k)];
+    // Join the first stack (in the order they were started) at the same spot,
+    // or start one. Only the stacks in the 3 x 3 grid cells around the spot
+    // can be that close.
+    const double join_m = 2.0 * config_.pillar_width_m + 0.1;
+    // A spot no cell can hold (not finite, or farther than any field): the
+    // stacks are searched one by one from here on.
+    if (!(std::abs(core.center_ne.x()) < 1e6 && std::abs(core.center_ne.y()) < 1e6 && join_m > 1e-3)) {
+      grid_full_ = true;
+    }
+    const std::int32_t cx = grid_full_ ? 0 : grid_coordinate(core.center_ne.x(), join_m);
+    const std::int32_t cy = grid_full_ ? 0 : grid_coordinate(core.center_ne.y(), join_m);
+    int first = -1;
+    for (int k = 0; grid_full_ && k < n && first < 0; ++k) {
+      if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) first = k;
+    }
+    for (std::int32_t dx = -1; dx <= 1 && !grid_full_; ++dx) {
+      for (std::int32_t dy = -1; dy <= 1; ++dy) {
+        const GridCell* cell = grid_cell(cx + dx, cy + dy, false);
+        for (int k = cell ? cell->head : -1; k >= 0; k = grid_next_[static_cast<std::size_t>(k)]) {
+          if ((first < 0 || k < first) &&
+              (pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) {
+            first = k;
+          }
+        }
       }
     }
+    Pillar* p = first >= 0 ? &pillars_[static_cast<std::size_t>(first)] : nullptr;
     if (p == nullptr) {
       if (n == kMaxPillars) continue;
-      p = &pillars_[static_cast<std::size_t>(n++)];
+      p = &pillars_[static_cast<std::size_t>(n)];
       *p = Pillar{b.id, core.center_ne, core.min_d, core.max_d, core.footprint_m, core.hits, core.scans,
                   b.last_scan};
+      grid_insert(n, join_m);
+      ++n;
       continue;
     }
     const double w = static_cast<double>(core.hits) / (p->hits + core.hits);
@@ -46,6 +139,7 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     p->hits += core.hits;
     p->core_scans += core.scans;
     p->last_scan = std::max(p->last_scan, b.last_scan);
+    grid_move(first, join_m);  // its centre moved
   }
   // Keep the stacks that look like a pillar standing on the ground.
   int kept = 0;

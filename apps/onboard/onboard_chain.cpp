@@ -1,5 +1,6 @@
 #include "onboard_chain.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -39,7 +40,25 @@ void OnboardChain::scanner_bytes(const std::uint8_t* data, std::size_t n, std::i
 void OnboardChain::on_scan(const Scan& s, const hokuyo::ScipReplyInfo&) {
   // Placed in time from its arrival: the last byte came transfer_delay after
   // the last step was measured (one turn = 1440 steps = 25 ms at 40 Hz).
-  timed_ = s;
+  // The parser's scan is 0 past its values (and in the intensities when it
+  // has none): copying what either scan holds makes timed_ equal to it without
+  // moving both whole arrays (8.6 kB) per scan. Every field of Scan is copied.
+  const int values = std::min(std::max(s.count, 0), kMaxSteps);
+  const int intensities = s.has_intensity ? values : 0;
+  const int copy_ranges = std::max(values, timed_values_);
+  const int copy_intensities = std::max(intensities, timed_intensities_);
+  std::copy_n(s.range_mm.begin(), copy_ranges, timed_.range_mm.begin());
+  std::copy_n(s.intensity.begin(), copy_intensities, timed_.intensity.begin());
+  timed_values_ = values;
+  timed_intensities_ = intensities;
+  timed_.first_step = s.first_step;
+  timed_.last_step = s.last_step;
+  timed_.cluster = s.cluster;
+  timed_.count = s.count;
+  timed_.sensor_time_ms = s.sensor_time_ms;
+  timed_.t_step0_ns = s.t_step0_ns;
+  timed_.step_period_ns = s.step_period_ns;
+  timed_.has_intensity = s.has_intensity;
   const int last_step = s.step_of(s.count - 1);
   const double transfer_ns = config_.scanner.transfer_delay_ms * 1e6;
   timed_.t_step0_ns = chunk_t_ns_ - (last_step + 1) * timed_.step_period_ns -

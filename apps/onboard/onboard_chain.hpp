@@ -55,6 +55,8 @@ class OnboardChain : private hokuyo::ScipListener {
   mavlink::NavDecoder nav_decoder_;
   mavlink::NavBatch batch_;
   Scan timed_;
+  int timed_values_ = 0;       // timed_'s ranges past this are 0
+  int timed_intensities_ = 0;  // and its intensities
   ScanHandler on_scan_;
   ErrorHandler on_error_;
   std::int64_t chunk_t_ns_ = 0;

@@ -8,6 +8,7 @@
 // held for confirm_scans, passed once the aircraft has crossed its line.
 #include <array>
 #include <cstdint>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -76,10 +77,36 @@ class GateTracker {
     std::int64_t last_scan;
   };
   static constexpr int kMaxPillars = 128;
+  // The pillar core of the box in each slot, recomputed only when the box
+  // changed (Box::revision): most boxes are not touched by a scan.
+  struct CachedCore {
+    std::uint64_t revision = 0;  // 0: none (boxes count from 1)
+    PillarCore core;
+  };
+  // The stacks of this scan by where they stand: cells a little wider than
+  // the joining distance, so a new core meets only the stacks around it.
+  static constexpr int kGridBits = 9;
+  static constexpr std::size_t kGridCells = std::size_t{1} << kGridBits;  // > 2 x kMaxPillars
+  struct GridCell {
+    std::uint64_t key = 0;
+    std::uint32_t stamp = 0;  // == grid_stamp_ when in use this scan
+    std::int16_t head = -1;   // first stack in the cell
+  };
+  static std::int32_t grid_coordinate(double v, double join_m);
+  GridCell* grid_cell(std::int32_t x, std::int32_t y, bool create);
+  void grid_insert(int k, double join_m);
+  void grid_move(int k, double join_m);
   int gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan);
 
   GateTrackerConfig config_;
   std::array<Pillar, kMaxPillars> pillars_{};
+  std::vector<CachedCore> cores_;  // per box slot; sized at the first scan
+  std::array<GridCell, kGridCells> grid_{};
+  std::array<std::int16_t, kMaxPillars> grid_next_{};
+  std::array<std::int32_t, kMaxPillars> grid_x_{}, grid_y_{};
+  std::uint32_t grid_stamp_ = 0;
+  std::size_t grid_used_ = 0;  // cells in use this scan
+  bool grid_full_ = false;     // then the stacks are searched one by one
   TrackedGate gate_;
   TrackedGate last_reported_;
   std::int64_t passed_at_ns_ = 0;
