@@ -227,12 +227,32 @@ void BM_RecordingRead(benchmark::State& state) {
 }
 BENCHMARK(BM_RecordingRead)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
+const slant::sim::Scenario& patrol() {
+  static const slant::sim::Scenario s = slant::bench::patrol_scenario();
+  return s;
+}
+// The patrol's recording, written once per run (its wire bytes are not kept).
+const std::string& patrol_recording_path() {
+  static const std::string path = [] {
+    const std::string p = (std::filesystem::temp_directory_path() /
+                           ("slant-bench-patrol-" + std::to_string(::getpid()) + ".slog"))
+                              .string();
+    slant::bench::write_recording(patrol(), slant::bench::wire_flight(patrol()), p);
+    std::atexit([] { std::remove(patrol_recording_path().c_str()); });
+    return p;
+  }();
+  return path;
+}
+std::uint64_t patrol_scans() {
+  static const std::uint64_t n = static_cast<std::uint64_t>(slant::sim::Simulator(patrol()).scan_count());
+  return n;
+}
+
 // A whole replay as slant-replay does it: Reader -> OnboardChain (SCIP parser,
 // scans placed in time, MAVLink decoder, navigation buffer, pipeline), one
 // core. Building the chain (allocating its buffers) is not timed.
-void BM_Replay(benchmark::State& state) {
-  const std::string& path = recording_path();
-  const slant::Config config = slant::bench::config_for(scenario());
+void replay(benchmark::State& state, const std::string& path, const slant::Config& config,
+            std::uint64_t expected_scans) {
   slant::slog::Record rec;
   std::int64_t scans = 0, gate_scans = 0;
   for (auto _ : state) {
@@ -258,7 +278,7 @@ void BM_Replay(benchmark::State& state) {
     }
     state.PauseTiming();
     const auto& c = chain->counters();
-    if (c.scans_processed != wire().scans || c.scans_without_nav > 2) {
+    if (c.scans_processed != expected_scans || c.scans_without_nav > 2) {
       state.SkipWithError("the replay did not process every scan with navigation");
     }
     scans += static_cast<std::int64_t>(c.scans_processed);
@@ -271,7 +291,18 @@ void BM_Replay(benchmark::State& state) {
       benchmark::Counter(static_cast<double>(scans), benchmark::Counter::kIsRate);
   state.counters["gate_found"] = scans ? static_cast<double>(gate_scans) / static_cast<double>(scans) : 0.0;
 }
+
+void BM_Replay(benchmark::State& state) {
+  replay(state, recording_path(), slant::bench::config_for(scenario()), wire().scans);
+}
 BENCHMARK(BM_Replay)->Unit(benchmark::kMillisecond)->MinTime(3.0);
+
+// The same over the patrol (bench/patrol.toml: seven laps over the gate, the
+// same boxes hit again on every lap).
+void BM_ReplayPatrol(benchmark::State& state) {
+  replay(state, patrol_recording_path(), slant::bench::config_for(patrol()), patrol_scans());
+}
+BENCHMARK(BM_ReplayPatrol)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
 // Flat cost over a long flight: the field repeated every 100 m, flown straight
 // for --flight-minutes (30); per-scan thread CPU times of the first and the

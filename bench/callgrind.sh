@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Instructions per scan under callgrind (stable on a noisy machine).
-#   bench/callgrind.sh [BUILD_DIR] [pipeline|scip|replay|flatcost ...]
+#   bench/callgrind.sh [BUILD_DIR] [pipeline|scip|replay|patrol|flatcost ...]
 # Counts only inside the measured calls (--collect-atstart=no + --toggle-collect),
 # so the simulation that makes the input is left out. Writes
 # BUILD_DIR/bench/callgrind.<mode>.out (open with callgrind_annotate or
@@ -9,11 +9,19 @@
 # flatcost: the first and the last minute of a long flight (BENCH_FLIGHT_MINUTES,
 # 30), counted apart (client requests in slant-bench-callgrind); appends
 # "flatcost-first ...", "flatcost-last ..." and "flatcost-ratio <last/first>".
+# patrol: the whole chain (SCIP decode + navigation + pipeline) over the seven
+# laps of bench/patrol.toml, one profile per lap; appends per lap
+# "patrol-lap-K <instructions per scan> <scans>" and the parts of it,
+# "patrol-<part>-lap-K ..." (part: decode, pipeline, boxes, gate, height: the
+# height estimate, its filter and the terrain grid, which is not box
+# bookkeeping; what the compiler inlined into Pipeline::process is not in it),
+# then "patrol <per scan over all laps> <scans>" and
+# "patrol-ratio <last lap / first lap> <laps>".
 set -euo pipefail
 build=${1:-build}
 shift || true
 modes=("$@")
-[ ${#modes[@]} -gt 0 ] || modes=(pipeline scip replay)
+[ ${#modes[@]} -gt 0 ] || modes=(pipeline scip replay patrol)
 bin=$build/bin/slant-bench-callgrind
 out=$build/bench
 command -v valgrind >/dev/null || { echo "callgrind.sh: valgrind not installed (Debian: valgrind)" >&2; exit 1; }
@@ -45,6 +53,59 @@ for mode in "${modes[@]}"; do
     echo "flatcost-ratio $ratio $minutes" >> "$out/callgrind.txt"
     echo "== callgrind flatcost ($minutes min flight): $first instructions per scan in the first" \
          "minute, $last in the last: ratio $ratio"
+    continue
+  fi
+  if [ "$mode" = patrol ]; then
+    file=$out/callgrind.patrol.out
+    rm -f "$file" "$file".*
+    valgrind --tool=callgrind --callgrind-out-file="$file" --instr-atstart=no --collect-atstart=no \
+      "$bin" patrol > "$out/callgrind.patrol.log" 2> "$out/callgrind.patrol.err" || {
+      echo "callgrind.sh: patrol failed, see $out/callgrind.patrol.err" >&2; exit 1; }
+    laps=$(awk '$1=="lap"{n++} END{print n+0}' "$out/callgrind.patrol.log")
+    [ "$laps" -gt 0 ] || { echo "callgrind.sh: patrol: no laps" >&2; exit 1; }
+    all=0; all_scans=0; first=0; last=0
+    echo "== callgrind patrol ($laps laps): instructions per scan, whole chain and its parts (inclusive)"
+    printf '   %-4s %8s %8s %8s %8s %8s %8s %8s\n' lap scans chain decode pipeline boxes gate height
+    for k in $(seq 1 "$laps"); do
+      n=$(awk -v k="$k" '$1=="lap" && $2==k {print $3}' "$out/callgrind.patrol.log")
+      part=$(grep -l "^desc: Trigger: Client Request: lap-$k\$" "$file".* | head -1)
+      [ -n "$part" ] && [ "${n:-0}" -gt 0 ] || { echo "callgrind.sh: patrol: no profile of lap $k" >&2; exit 1; }
+      t=$(totals "$part")
+      # Inclusive costs of the functions named, summed (none calls another).
+      # callgrind_annotate lists a function once per source file it has lines
+      # from; the entry with the largest cost is the whole function.
+      incl() {
+        callgrind_annotate --inclusive=yes "$part" 2>/dev/null | awk -v pat="$1" '
+          /file:function/ {on = 1; next}
+          on && NF >= 2 && $1 ~ /^[0-9,]+$/ { line = $0; sub(/^[^ ]* +(\([^)]*\) +)?/, "", line);
+            if (line ~ pat) { v = $1; gsub(",", "", v); fn = line; sub(/^[^:]*:/, "", fn); sub(/\(.*/, "", fn);
+              if (v + 0 > best[fn] + 0) best[fn] = v } }
+          END {for (fn in best) sum += best[fn]; printf "%.0f", sum}'
+      }
+      feed=$(incl ':slant::hokuyo::ScipParser::feed\\(')
+      on_scan=$(incl ':slant::OnboardChain::on_scan\\(')
+      pipe=$(incl ':slant::Pipeline::process\\(')
+      boxes=$(incl ':slant::BoxMerger::(begin_scan|add_point|end_scan)\\(')
+      gate=$(incl ':slant::(GateTracker::update|GateScorer::score)\\(')
+      height=$(incl ':slant::(Pipeline::finish_height|HeightEstimator::add_ray|HeightEstimator::count_no_return|TerrainGrid::add_ground_point)\\(')
+      per() { echo $(( $1 / n )); }
+      echo "patrol-lap-$k $(per "$t") $n" >> "$out/callgrind.txt"
+      echo "patrol-decode-lap-$k $(per $((feed - on_scan))) $n" >> "$out/callgrind.txt"
+      echo "patrol-pipeline-lap-$k $(per "$pipe") $n" >> "$out/callgrind.txt"
+      echo "patrol-boxes-lap-$k $(per "$boxes") $n" >> "$out/callgrind.txt"
+      echo "patrol-gate-lap-$k $(per "$gate") $n" >> "$out/callgrind.txt"
+      echo "patrol-height-lap-$k $(per "$height") $n" >> "$out/callgrind.txt"
+      printf '   %-4s %8s %8s %8s %8s %8s %8s %8s\n' "$k" "$n" "$(per "$t")" "$(per $((feed - on_scan)))" \
+        "$(per "$pipe")" "$(per "$boxes")" "$(per "$gate")" "$(per "$height")"
+      all=$((all + t)); all_scans=$((all_scans + n))
+      [ "$k" -eq 1 ] && first=$(per "$t")
+      last=$(per "$t")
+    done
+    ratio=$(awk -v a="$first" -v b="$last" 'BEGIN{printf "%.3f", b / a}')
+    echo "patrol $((all / all_scans)) $all_scans" >> "$out/callgrind.txt"
+    echo "patrol-ratio $ratio $laps" >> "$out/callgrind.txt"
+    echo "== callgrind patrol: $((all / all_scans)) instructions per scan over $all_scans scans;" \
+         "last lap / first lap $ratio"
     continue
   fi
   case $mode in

@@ -43,9 +43,13 @@ def main(argv):
         with open(argv[2]) as f:
             for line in f:
                 mode, value, scans = line.split()
-                instr[mode] = float(value) if mode == "flatcost-ratio" else int(value)
+                instr[mode] = float(value) if mode.endswith("-ratio") else int(value)
                 if mode == "flatcost-ratio":
                     instr["flatcost-minutes"] = float(scans)
+                if mode == "patrol-ratio":
+                    instr["patrol-laps"] = int(scans)
+                if mode == "patrol":
+                    instr["patrol-scans"] = int(scans)
 
     rows = []  # (measure, value, target, verdict)
 
@@ -69,10 +73,26 @@ def main(argv):
             instr["pipeline"] <= 250_000)
     r = runs.get("BM_Replay")
     if r:
-        add("whole replay (Reader + OnboardChain), one core", f"{r['scans_per_s']:,.0f} scans/s",
-            ">= 20,000 scans/s", r["scans_per_s"] >= 20_000)
+        add("whole replay (Reader + OnboardChain), one core, straight flight", f"{r['scans_per_s']:,.0f} scans/s",
+            ">= 50,000 scans/s", r["scans_per_s"] >= 50_000)
+    rp = runs.get("BM_ReplayPatrol")
+    if rp:
+        add("whole replay, one core, patrol (bench/patrol.toml)", f"{rp['scans_per_s']:,.0f} scans/s",
+            ">= 50,000 scans/s", rp["scans_per_s"] >= 50_000)
     if "replay" in instr:
-        add("replay instructions per scan (callgrind)", f"{instr['replay']:,}")
+        add("replay instructions per scan (callgrind), straight flight", f"{instr['replay']:,}")
+    if "patrol" in instr:
+        laps = instr.get("patrol-laps", 0)
+        add(f"patrol: whole chain (decode + navigation + pipeline) instructions per scan, "
+            f"{laps} laps, {instr.get('patrol-scans', 0):,} scans (callgrind)", f"{instr['patrol']:,}",
+            "<= 250,000", instr["patrol"] <= 250_000)
+        add("patrol: last lap / first lap, instructions per scan",
+            f"{instr['patrol-ratio']:.3f}x ({instr['patrol-lap-1']:,} -> {instr[f'patrol-lap-{laps}']:,})",
+            "<= 1.05x", instr["patrol-ratio"] <= 1.05)
+        for k in range(1, laps + 1):
+            parts = ", ".join(f"{name} {instr.get(f'patrol-{name}-lap-{k}', 0):,}"
+                              for name in ("decode", "pipeline", "boxes", "gate", "height"))
+            add(f"  lap {k}: chain per scan (of it: parts, inclusive)", f"{instr[f'patrol-lap-{k}']:,} ({parts})")
     if "flatcost-ratio" in instr:
         # The verdict is on instructions: CPU times of a minute on a shared VM move by
         # +-20 % from run to run, instruction counts do not.
@@ -113,7 +133,8 @@ def main(argv):
         add("SCIP decode per MD scan (3.4 kB), median", f"{s['median_us']:.2f} us "
             f"({s['bytes_per_second'] / 1e6:.0f} MB/s)")
     if "scip" in instr:
-        add("SCIP decode instructions per scan (callgrind)", f"{instr['scip']:,}")
+        add("SCIP decode + checksum instructions per scan, 1081 ranges (callgrind)", f"{instr['scip']:,}",
+            "<= 15,000", instr["scip"] <= 15_000)
     rr = runs.get("BM_RecordingRead")
     if rr:
         add("recording read (.slog, crc per record)", f"{rr['bytes_per_second'] / 1e9:.2f} GB/s, "

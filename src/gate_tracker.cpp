@@ -16,10 +16,14 @@ const char* to_string(GateState s) {
   return "?";
 }
 
-// Grid cells a little wider than the joining distance: two points closer than
-// it are in neighbouring cells (or the same) whatever the rounding.
-std::int32_t GateTracker::grid_coordinate(double v, double join_m) {
-  return static_cast<std::int32_t>(std::floor(v / (join_m * 1.001)));
+// Grid cells a little over twice the joining distance wide: the stacks closer
+// to a spot than that distance are in the 2 x 2 cells nearest to it (the cell
+// and its neighbours on the spot's side), whatever the rounding.
+double GateTracker::grid_scaled(double v, double join_m) { return v / (2.002 * join_m); }
+
+std::int32_t GateTracker::grid_floor(double q) {
+  const auto i = static_cast<std::int32_t>(q);  // |q| < 2^31: coordinates are bounded
+  return q < static_cast<double>(i) ? i - 1 : i;
 }
 
 GateTracker::GridCell* GateTracker::grid_cell(std::int32_t x, std::int32_t y, bool create) {
@@ -45,8 +49,8 @@ void GateTracker::grid_insert(int k, double join_m) {
   if (grid_full_) return;
   const Pillar& p = pillars_[static_cast<std::size_t>(k)];
   const auto ks = static_cast<std::size_t>(k);
-  grid_x_[ks] = grid_coordinate(p.center_ne.x(), join_m);
-  grid_y_[ks] = grid_coordinate(p.center_ne.y(), join_m);
+  grid_x_[ks] = grid_floor(grid_scaled(p.center_ne.x(), join_m));
+  grid_y_[ks] = grid_floor(grid_scaled(p.center_ne.y(), join_m));
   GridCell* c = grid_cell(grid_x_[ks], grid_y_[ks], true);
   if (c == nullptr) {
     grid_full_ = true;  // the rest of this scan searches the stacks one by one
@@ -60,8 +64,8 @@ void GateTracker::grid_move(int k, double join_m) {
   if (grid_full_) return;
   const Pillar& p = pillars_[static_cast<std::size_t>(k)];
   const auto ks = static_cast<std::size_t>(k);
-  if (grid_coordinate(p.center_ne.x(), join_m) == grid_x_[ks] &&
-      grid_coordinate(p.center_ne.y(), join_m) == grid_y_[ks]) {
+  if (grid_floor(grid_scaled(p.center_ne.x(), join_m)) == grid_x_[ks] &&
+      grid_floor(grid_scaled(p.center_ne.y(), join_m)) == grid_y_[ks]) {
     return;
   }
   GridCell* c = grid_cell(grid_x_[ks], grid_y_[ks], false);
@@ -95,27 +99,33 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     const PillarCore& core = cached.core;
     if (!core.ok || core.footprint_m > config_.max_footprint_m) continue;
     // Join the first stack (in the order they were started) at the same spot,
-    // or start one. Only the stacks in the 3 x 3 grid cells around the spot
-    // can be that close.
+    // or start one. Only the stacks in the 2 x 2 grid cells nearest to the
+    // spot can be that close.
     const double join_m = 2.0 * config_.pillar_width_m + 0.1;
     // A spot no cell can hold (not finite, or farther than any field): the
     // stacks are searched one by one from here on.
     if (!(std::abs(core.center_ne.x()) < 1e6 && std::abs(core.center_ne.y()) < 1e6 && join_m > 1e-3)) {
       grid_full_ = true;
     }
-    const std::int32_t cx = grid_full_ ? 0 : grid_coordinate(core.center_ne.x(), join_m);
-    const std::int32_t cy = grid_full_ ? 0 : grid_coordinate(core.center_ne.y(), join_m);
     int first = -1;
-    for (int k = 0; grid_full_ && k < n && first < 0; ++k) {
-      if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) first = k;
-    }
-    for (std::int32_t dx = -1; dx <= 1 && !grid_full_; ++dx) {
-      for (std::int32_t dy = -1; dy <= 1; ++dy) {
-        const GridCell* cell = grid_cell(cx + dx, cy + dy, false);
-        for (int k = cell ? cell->head : -1; k >= 0; k = grid_next_[static_cast<std::size_t>(k)]) {
-          if ((first < 0 || k < first) &&
-              (pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) {
-            first = k;
+    if (grid_full_) {
+      for (int k = 0; k < n && first < 0; ++k) {
+        if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) first = k;
+      }
+    } else {
+      const double qx = grid_scaled(core.center_ne.x(), join_m);
+      const double qy = grid_scaled(core.center_ne.y(), join_m);
+      std::int32_t x0 = grid_floor(qx), y0 = grid_floor(qy);
+      if (qx - x0 < 0.5) --x0;
+      if (qy - y0 < 0.5) --y0;
+      for (std::int32_t x = x0; x <= x0 + 1; ++x) {
+        for (std::int32_t y = y0; y <= y0 + 1; ++y) {
+          const GridCell* cell = grid_cell(x, y, false);
+          for (int k = cell ? cell->head : -1; k >= 0; k = grid_next_[static_cast<std::size_t>(k)]) {
+            if ((first < 0 || k < first) &&
+                (pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) {
+              first = k;
+            }
           }
         }
       }

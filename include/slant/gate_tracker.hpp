@@ -83,8 +83,8 @@ class GateTracker {
     std::uint64_t revision = 0;  // 0: none (boxes count from 1)
     PillarCore core;
   };
-  // The stacks of this scan by where they stand: cells a little wider than
-  // the joining distance, so a new core meets only the stacks around it.
+  // The stacks of this scan by where they stand: cells a little over twice
+  // the joining distance wide, so a new core meets only the stacks around it.
   static constexpr int kGridBits = 9;
   static constexpr std::size_t kGridCells = std::size_t{1} << kGridBits;  // > 2 x kMaxPillars
   struct GridCell {
@@ -92,7 +92,8 @@ class GateTracker {
     std::uint32_t stamp = 0;  // == grid_stamp_ when in use this scan
     std::int16_t head = -1;   // first stack in the cell
   };
-  static std::int32_t grid_coordinate(double v, double join_m);
+  static double grid_scaled(double v, double join_m);
+  static std::int32_t grid_floor(double q);
   GridCell* grid_cell(std::int32_t x, std::int32_t y, bool create);
   void grid_insert(int k, double join_m);
   void grid_move(int k, double join_m);
