@@ -1,6 +1,9 @@
 #include <catch2/catch.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
+#include <vector>
 
 #include "slant/boxes.hpp"
 
@@ -173,4 +176,106 @@ TEST_CASE("box gap is the largest per-axis separation") {
   CHECK(box_gap(a, b) == Approx(0.2));
   b.min_ned.x() = 0.5;
   CHECK(box_gap(a, b) == Approx(0.0));
+}
+
+namespace {
+double horizontal_gap(const Box& b, const Eigen::Vector3d& p) {
+  const double dn = std::max({b.min_ned.x() - p.x(), 0.0, p.x() - b.max_ned.x()});
+  const double de = std::max({b.min_ned.y() - p.y(), 0.0, p.y() - b.max_ned.y()});
+  return std::hypot(dn, de);
+}
+}  // namespace
+
+TEST_CASE("boxes are retired at the very scan they get too far, however rarely their distance is looked at") {
+  // Boxes 2 m apart (never merging) along a field; the aircraft flies back and
+  // forth over it, 0.3 m per scan, sometimes jumping. After every scan the boxes
+  // alive are exactly those within the retire distance of every position since
+  // they were made.
+  BoxConfig cfg;
+  cfg.retire_distance_m = 15.0;
+  BoxMerger m(cfg);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> jitter(-0.04, 0.04);
+  std::vector<std::uint32_t> expected;  // ids alive in the reference
+  std::vector<Eigen::Vector3d> where;   // their (single) points
+  double n = 0.0, dir = 1.0;
+  int retired = 0;
+  for (int scan = 0; scan < 3000; ++scan) {
+    n += dir * 0.3;
+    if (n > 60.0 || n < -60.0) dir = -dir;
+    if (scan % 701 == 700) n += 25.0 * dir;  // a jump
+    const Eigen::Vector3d aircraft(n, 3.0 * std::sin(scan * 0.01), -3.0);
+    m.begin_scan(scan);
+    if (scan % 3 == 0) {
+      // a new box somewhere near the aircraft, on a 2 m lattice
+      const Eigen::Vector3d p(2.0 * std::round((n + 10.0 * jitter(rng) / 0.04) / 2.0) + jitter(rng),
+                              2.0 * std::round(8.0 * jitter(rng) / 0.04 / 2.0) + jitter(rng), -1.0);
+      bool taken = false;
+      for (const Eigen::Vector3d& q : where) taken = taken || (q - p).head<2>().norm() < 1.0;
+      if (!taken) {
+        expected.push_back(m.add_point(p));
+        where.push_back(p);
+      }
+    }
+    m.end_scan(aircraft);
+    for (std::size_t k = expected.size(); k-- > 0;) {
+      Box probe;
+      probe.min_ned = probe.max_ned = where[k];
+      if (horizontal_gap(probe, aircraft) > cfg.retire_distance_m) {
+        expected.erase(expected.begin() + static_cast<std::ptrdiff_t>(k));
+        where.erase(where.begin() + static_cast<std::ptrdiff_t>(k));
+        ++retired;
+      }
+    }
+    REQUIRE(m.size() == static_cast<int>(expected.size()));
+    for (int i = 0; i < m.size(); ++i) {
+      CHECK(std::find(expected.begin(), expected.end(), m[i].id) != expected.end());
+    }
+  }
+  CHECK(retired > 100);
+  CHECK(m.boxes_retired() == static_cast<std::uint64_t>(retired));
+  // Far fewer distances looked at than one per box and scan.
+  CHECK(static_cast<double>(m.retire_checks()) < 0.1 * 3000.0 * 20.0);
+}
+
+TEST_CASE("an object flown over lap after lap costs the same per scan in the last lap as in the first") {
+  // Twelve posts and a wall hit again on every lap, with fresh noise: their
+  // boxes grow to their full size in the first lap and are met again and again.
+  // The merge test's candidates and the distance checks per scan do not grow
+  // with the laps, nor do the index's probes per lookup.
+  BoxMerger m;
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  constexpr int kLaps = 7, kScansPerLap = 400;
+  std::uint64_t candidates[kLaps] = {}, checks[kLaps] = {};
+  int alive_last_scan_of_lap[kLaps] = {};
+  std::int64_t scan = 0;
+  for (int lap = 0; lap < kLaps; ++lap) {
+    const std::uint64_t c0 = m.merge_candidates(), r0 = m.retire_checks();
+    for (int k = 0; k < kScansPerLap; ++k, ++scan) {
+      const double t = 2.0 * 3.14159265358979 * k / kScansPerLap;
+      const Eigen::Vector3d aircraft(12.0 * std::cos(t), 12.0 * std::sin(t), -3.0);
+      m.begin_scan(scan);
+      for (int post = 0; post < 12; ++post) {
+        const double a = 2.0 * 3.14159265358979 * post / 12;
+        const Eigen::Vector3d base(6.0 * std::cos(a), 6.0 * std::sin(a), 0.0);
+        for (int h = 0; h < 6; ++h) {
+          m.add_point(base + Eigen::Vector3d(noise(rng), noise(rng), -0.3 * h - 0.3 * static_cast<double>((scan + h) % 4) / 4.0));
+        }
+      }
+      for (int w = 0; w < 20; ++w) {  // a wall along east at n = -2
+        m.add_point(Eigen::Vector3d(-2.0 + noise(rng), -1.0 + 0.1 * w + noise(rng), -1.0 - 0.5 * static_cast<double>((scan + w) % 3)));
+      }
+      m.end_scan(aircraft);
+    }
+    candidates[lap] = m.merge_candidates() - c0;
+    checks[lap] = m.retire_checks() - r0;
+    alive_last_scan_of_lap[lap] = m.size();
+  }
+  INFO("merge candidates per lap: " << candidates[0] << " ... " << candidates[kLaps - 1]);
+  // The first lap builds the boxes; from the second on the work per lap is flat.
+  CHECK(static_cast<double>(candidates[kLaps - 1]) <= 1.05 * static_cast<double>(candidates[1]) + 50.0);
+  CHECK(static_cast<double>(checks[kLaps - 1]) <= 1.05 * static_cast<double>(checks[1]) + 50.0);
+  CHECK(alive_last_scan_of_lap[kLaps - 1] == alive_last_scan_of_lap[1]);
+  CHECK(static_cast<double>(m.index_probes()) / static_cast<double>(m.index_lookups()) < 2.0);
 }

@@ -768,3 +768,71 @@ TEST_CASE("parser: no heap allocation per scan once constructed") {
   CHECK(c.replies == 3);
   CHECK(parser->counters().scans_rejected == 3);
 }
+
+TEST_CASE("scan decode: every 2- and 3-char value decodes as decode_chars does, on every path") {
+  // All 64^3 three-char values in one buffer, decoded contiguously (MD/GD) and
+  // every second one (ME's ranges): the same values as the char-by-char rule.
+  std::vector<char> chars(3u * 262144u + kDecodePadding, '0');
+  for (std::uint32_t v = 0; v < 262144u; ++v) encode_chars(v, 3, chars.data() + 3 * v);
+  std::vector<std::uint32_t> out(262144u, 0xFFFFFFFFu);
+  decode_values(chars.data(), 262144, 3, 3, out.data());
+  bool all = true;
+  for (std::uint32_t v = 0; v < 262144u; ++v) all = all && out[v] == v;
+  CHECK(all);
+  std::fill(out.begin(), out.end(), 0xFFFFFFFFu);
+  decode_values(chars.data(), 131072, 3, 6, out.data());
+  all = true;
+  for (std::uint32_t k = 0; k < 131072u; ++k) all = all && out[k] == 2 * k && out[131072u + k] == 0xFFFFFFFFu;
+  CHECK(all);
+  // Counts that leave a tail after the 4-at-a-time part, at odd offsets.
+  for (int count = 0; count < 11; ++count) {
+    std::vector<std::uint32_t> few(16, 7u);
+    decode_values(chars.data() + 3 * 1000, count, 3, 3, few.data());
+    for (int i = 0; i < count; ++i) CHECK(few[static_cast<std::size_t>(i)] == 1000u + static_cast<std::uint32_t>(i));
+    CHECK(few[static_cast<std::size_t>(count)] == 7u);
+  }
+  std::vector<char> two(2u * 4096u + kDecodePadding, '0');
+  for (std::uint32_t v = 0; v < 4096u; ++v) encode_chars(v, 2, two.data() + 2 * v);
+  std::vector<std::uint32_t> out2(4096u + 1, 0xFFFFFFFFu);
+  decode_values(two.data(), 4093, 2, 2, out2.data());  // not a multiple of 8
+  all = true;
+  for (std::uint32_t v = 0; v < 4093u; ++v) all = all && out2[v] == v;
+  CHECK(all);
+  CHECK(out2[4093] == 0xFFFFFFFFu);
+  INFO("decode path: " << decode_path());
+  CHECK((std::string(decode_path()) == "ssse3" || std::string(decode_path()) == "scalar"));
+}
+
+TEST_CASE("scan decode: a data line's verdict is the sum rule first, then the char rule, for every damage") {
+  // Every length up to a full block, every position, every byte value put in:
+  // the verdict is what sum_char and is_encoded_char say, in that order.
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> enc(0x30, 0x6F);
+  char line[kScanBlockChars + 1];
+  char copy[kScanBlockChars + 16];
+  int checked = 0;
+  for (std::size_t n = 0; n <= kScanBlockChars; ++n) {
+    for (std::size_t i = 0; i < n; ++i) line[i] = static_cast<char>(enc(rng));
+    for (std::size_t at = 0; at <= n; ++at) {
+      for (int b = 0; b < 256; b += (n == kScanBlockChars ? 1 : 37)) {
+        char damaged[kScanBlockChars + 1];
+        std::memcpy(damaged, line, n);
+        if (at < n) damaged[at] = static_cast<char>(b);
+        const std::string_view payload(damaged, n);
+        for (const char sum : {sum_char(payload), static_cast<char>(sum_char(payload) + 1)}) {
+          bool chars_ok = true;
+          for (char c : payload) chars_ok = chars_ok && is_encoded_char(c);
+          const LineVerdict expected = sum != sum_char(payload) ? LineVerdict::kBadSum
+                                       : !chars_ok             ? LineVerdict::kBadChar
+                                                               : LineVerdict::kOk;
+          const LineVerdict got = check_data_line(damaged, n, sum, copy);
+          if (got != expected) FAIL("length " << n << ", byte " << b << " at " << at);
+          if (got == LineVerdict::kOk && n > 0) CHECK(std::memcmp(copy, damaged, n) == 0);
+          ++checked;
+        }
+        if (at == n) break;
+      }
+    }
+  }
+  CHECK(checked > 30000);
+}
