@@ -10,7 +10,7 @@ mkdir -p "$out"
 "$build/bin/slant-bench" --flight-minutes="${BENCH_FLIGHT_MINUTES:-30}" \
   --benchmark_filter="${BENCH_FILTER:-.}" --benchmark_counters_tabular=true \
   --benchmark_out="$out/results.json" --benchmark_out_format=json
-"$here/callgrind.sh" "$build" pipeline scip replay flatcost
+"$here/callgrind.sh" "$build" pipeline scip replay patrol flatcost
 rm -f "$out/pcl.json"
 if [ -x "$build/bin/slant-bench-pcl" ]; then
   "$build/bin/slant-bench-pcl" --json "$out/pcl.json"
