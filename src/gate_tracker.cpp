@@ -26,23 +26,11 @@ std::int32_t GateTracker::grid_floor(double q) {
   return q < static_cast<double>(i) ? i - 1 : i;
 }
 
-GateTracker::GridCell* GateTracker::grid_cell(std::int32_t x, std::int32_t y, bool create) {
-  const std::uint64_t key = (static_cast<std::uint64_t>(static_cast<std::uint32_t>(x)) << 32) |
-                            static_cast<std::uint32_t>(y);
-  std::size_t i = static_cast<std::size_t>((key * 0x9E3779B97F4A7C15ull) >> (64 - kGridBits));
-  for (std::size_t probe = 0; probe < kGridCells; ++probe, i = (i + 1) & (kGridCells - 1)) {
-    GridCell& c = grid_[i];
-    if (c.stamp != grid_stamp_) {
-      if (!create || grid_used_ >= kGridCells * 3 / 4) return nullptr;  // keep probes short
-      ++grid_used_;
-      c.key = key;
-      c.stamp = grid_stamp_;
-      c.head = -1;
-      return &c;
-    }
-    if (c.key == key) return &c;
-  }
-  return nullptr;
+// A cell's list, by its coordinates modulo the grid's side: cells that far
+// apart share a list, which costs only a distance test more.
+std::size_t GateTracker::grid_index(std::int32_t x, std::int32_t y) {
+  return (static_cast<std::size_t>(static_cast<std::uint32_t>(x) & (kGridSide - 1)) << kGridSideBits) |
+         (static_cast<std::uint32_t>(y) & (kGridSide - 1));
 }
 
 void GateTracker::grid_insert(int k, double join_m) {
@@ -51,13 +39,13 @@ void GateTracker::grid_insert(int k, double join_m) {
   const auto ks = static_cast<std::size_t>(k);
   grid_x_[ks] = grid_floor(grid_scaled(p.center_ne.x(), join_m));
   grid_y_[ks] = grid_floor(grid_scaled(p.center_ne.y(), join_m));
-  GridCell* c = grid_cell(grid_x_[ks], grid_y_[ks], true);
-  if (c == nullptr) {
-    grid_full_ = true;  // the rest of this scan searches the stacks one by one
-    return;
+  const std::size_t c = grid_index(grid_x_[ks], grid_y_[ks]);
+  if (grid_stamps_[c] != grid_stamp_) {
+    grid_stamps_[c] = grid_stamp_;
+    grid_heads_[c] = -1;
   }
-  grid_next_[ks] = c->head;
-  c->head = static_cast<std::int16_t>(k);
+  grid_next_[ks] = grid_heads_[c];
+  grid_heads_[c] = static_cast<std::int16_t>(k);
 }
 
 void GateTracker::grid_move(int k, double join_m) {
@@ -68,9 +56,8 @@ void GateTracker::grid_move(int k, double join_m) {
       grid_floor(grid_scaled(p.center_ne.y(), join_m)) == grid_y_[ks]) {
     return;
   }
-  GridCell* c = grid_cell(grid_x_[ks], grid_y_[ks], false);
-  if (c == nullptr) return;
-  for (std::int16_t* link = &c->head; *link >= 0; link = &grid_next_[static_cast<std::size_t>(*link)]) {
+  const std::size_t c = grid_index(grid_x_[ks], grid_y_[ks]);
+  for (std::int16_t* link = &grid_heads_[c]; *link >= 0; link = &grid_next_[static_cast<std::size_t>(*link)]) {
     if (*link == k) {
       *link = grid_next_[ks];
       break;
@@ -82,10 +69,9 @@ void GateTracker::grid_move(int k, double join_m) {
 int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan) {
   int n = 0;
   if (++grid_stamp_ == 0) {  // stamps wrapped: clear them once
-    for (GridCell& c : grid_) c.stamp = 0;
+    grid_stamps_.fill(0);
     grid_stamp_ = 1;
   }
-  grid_used_ = 0;
   grid_full_ = false;
   if (cores_.size() < static_cast<std::size_t>(boxes.capacity())) cores_.resize(static_cast<std::size_t>(boxes.capacity()));
   for (int i = 0; i < boxes.size(); ++i) {
@@ -120,8 +106,9 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
       if (qy - y0 < 0.5) --y0;
       for (std::int32_t x = x0; x <= x0 + 1; ++x) {
         for (std::int32_t y = y0; y <= y0 + 1; ++y) {
-          const GridCell* cell = grid_cell(x, y, false);
-          for (int k = cell ? cell->head : -1; k >= 0; k = grid_next_[static_cast<std::size_t>(k)]) {
+          const std::size_t c = grid_index(x, y);
+          for (int k = grid_stamps_[c] == grid_stamp_ ? grid_heads_[c] : -1; k >= 0;
+               k = grid_next_[static_cast<std::size_t>(k)]) {
             if ((first < 0 || k < first) &&
                 (pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) {
               first = k;

@@ -85,16 +85,11 @@ class GateTracker {
   };
   // The stacks of this scan by where they stand: cells a little over twice
   // the joining distance wide, so a new core meets only the stacks around it.
-  static constexpr int kGridBits = 9;
-  static constexpr std::size_t kGridCells = std::size_t{1} << kGridBits;  // > 2 x kMaxPillars
-  struct GridCell {
-    std::uint64_t key = 0;
-    std::uint32_t stamp = 0;  // == grid_stamp_ when in use this scan
-    std::int16_t head = -1;   // first stack in the cell
-  };
+  static constexpr int kGridSideBits = 5;
+  static constexpr std::size_t kGridSide = std::size_t{1} << kGridSideBits;  // lists: side x side
   static double grid_scaled(double v, double join_m);
   static std::int32_t grid_floor(double q);
-  GridCell* grid_cell(std::int32_t x, std::int32_t y, bool create);
+  static std::size_t grid_index(std::int32_t x, std::int32_t y);
   void grid_insert(int k, double join_m);
   void grid_move(int k, double join_m);
   int gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan);
@@ -102,12 +97,12 @@ class GateTracker {
   GateTrackerConfig config_;
   std::array<Pillar, kMaxPillars> pillars_{};
   std::vector<CachedCore> cores_;  // per box slot; sized at the first scan
-  std::array<GridCell, kGridCells> grid_{};
+  std::array<std::int16_t, kGridSide * kGridSide> grid_heads_{};    // first stack of each list
+  std::array<std::uint32_t, kGridSide * kGridSide> grid_stamps_{};  // == grid_stamp_: list in use this scan
   std::array<std::int16_t, kMaxPillars> grid_next_{};
   std::array<std::int32_t, kMaxPillars> grid_x_{}, grid_y_{};
   std::uint32_t grid_stamp_ = 0;
-  std::size_t grid_used_ = 0;  // cells in use this scan
-  bool grid_full_ = false;     // then the stacks are searched one by one
+  bool grid_full_ = false;  // a spot no cell holds: the stacks are searched one by one
   TrackedGate gate_;
   TrackedGate last_reported_;
   std::int64_t passed_at_ns_ = 0;
