@@ -73,6 +73,7 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     grid_stamp_ = 1;
   }
   grid_full_ = false;
+  const double join_m = 2.0 * config_.pillar_width_m + 0.1;
   if (cores_.size() < static_cast<std::size_t>(boxes.capacity())) cores_.resize(static_cast<std::size_t>(boxes.capacity()));
   for (int i = 0; i < boxes.size(); ++i) {
     const Box& b = boxes[i];
@@ -81,29 +82,33 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     if (cached.revision != b.revision) {
       cached.core = pillar_core(b, config_.pillar_width_m);
       cached.revision = b.revision;
+      // The 2 x 2 grid cells nearest to its spot: only stacks there can be
+      // within joining distance. A spot no cell can hold (not finite, or
+      // farther than any field) has none.
+      const Eigen::Vector2d& c = cached.core.center_ne;
+      cached.in_grid = std::abs(c.x()) < 1e6 && std::abs(c.y()) < 1e6 && join_m > 1e-3;
+      if (cached.in_grid) {
+        const double qx = grid_scaled(c.x(), join_m);
+        const double qy = grid_scaled(c.y(), join_m);
+        cached.x0 = grid_floor(qx);
+        cached.y0 = grid_floor(qy);
+        if (qx - cached.x0 < 0.5) --cached.x0;
+        if (qy - cached.y0 < 0.5) --cached.y0;
+      }
     }
     const PillarCore& core = cached.core;
     if (!core.ok || core.footprint_m > config_.max_footprint_m) continue;
     // Join the first stack (in the order they were started) at the same spot,
-    // or start one. Only the stacks in the 2 x 2 grid cells nearest to the
-    // spot can be that close.
-    const double join_m = 2.0 * config_.pillar_width_m + 0.1;
-    // A spot no cell can hold (not finite, or farther than any field): the
-    // stacks are searched one by one from here on.
-    if (!(std::abs(core.center_ne.x()) < 1e6 && std::abs(core.center_ne.y()) < 1e6 && join_m > 1e-3)) {
-      grid_full_ = true;
-    }
+    // or start one; from a spot no cell holds on, the stacks are searched one
+    // by one.
+    if (!cached.in_grid) grid_full_ = true;
     int first = -1;
     if (grid_full_) {
       for (int k = 0; k < n && first < 0; ++k) {
         if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) first = k;
       }
     } else {
-      const double qx = grid_scaled(core.center_ne.x(), join_m);
-      const double qy = grid_scaled(core.center_ne.y(), join_m);
-      std::int32_t x0 = grid_floor(qx), y0 = grid_floor(qy);
-      if (qx - x0 < 0.5) --x0;
-      if (qy - y0 < 0.5) --y0;
+      const std::int32_t x0 = cached.x0, y0 = cached.y0;
       for (std::int32_t x = x0; x <= x0 + 1; ++x) {
         for (std::int32_t y = y0; y <= y0 + 1; ++y) {
           const std::size_t c = grid_index(x, y);

@@ -82,6 +82,8 @@ class GateTracker {
   struct CachedCore {
     std::uint64_t revision = 0;  // 0: none (boxes count from 1)
     PillarCore core;
+    bool in_grid = false;          // its spot has grid cells
+    std::int32_t x0 = 0, y0 = 0;   // the first of the 2 x 2 cells nearest to it
   };
   // The stacks of this scan by where they stand: cells a little over twice
   // the joining distance wide, so a new core meets only the stacks around it.
