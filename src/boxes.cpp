@@ -537,14 +537,14 @@ void BoxMerger::retire_far(const Eigen::Vector3d& aircraft_ned) {
       std::pop_heap(due_.begin(), due_.end());
       const Due d = due_.back();
       due_.pop_back();
-      if (serial_[static_cast<std::size_t>(d.slot)] != d.revision_key) continue;  // freed since
+      if (serial_[static_cast<std::size_t>(d.slot)] != d.serial) continue;  // freed since
       ++retire_checks_;
       const double dist = horizontal_distance(pool_[static_cast<std::size_t>(d.slot)], aircraft_ned);
       if (dist > limit) {
         retiring_.push_back(d.slot);
       } else {
         const double ahead = dist <= limit ? limit - dist - kDueMarginM : 0.1;  // NaN: soon again
-        rescheduled_.push_back(Due{flown_m_ + std::max(ahead, 0.0), d.revision_key, d.slot});
+        rescheduled_.push_back(Due{flown_m_ + std::max(ahead, 0.0), d.serial, d.slot});
       }
     }
     for (const Due& d : rescheduled_) {

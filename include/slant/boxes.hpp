@@ -139,7 +139,7 @@ class BoxMerger {
   // aircraft has flown `due_m` (horizontal path length since construction).
   struct Due {
     double due_m;
-    std::uint64_t revision_key;  // the box's serial: stale once the slot is freed or reused
+    std::uint64_t serial;  // of the box it was made for: stale once the slot is freed or reused
     std::int32_t slot;
     bool operator<(const Due& o) const { return due_m > o.due_m; }  // min-heap via std::*_heap
   };
