@@ -16,25 +16,120 @@ const char* to_string(GateState s) {
   return "?";
 }
 
+// Grid cells a little over twice the joining distance wide: the stacks closer
+// to a spot than that distance are in the 2 x 2 cells nearest to it (the cell
+// and its neighbours on the spot's side), whatever the rounding.
+double GateTracker::grid_scaled(double v, double join_m) { return v / (2.002 * join_m); }
+
+std::int32_t GateTracker::grid_floor(double q) {
+  const auto i = static_cast<std::int32_t>(q);  // |q| < 2^31: coordinates are bounded
+  return q < static_cast<double>(i) ? i - 1 : i;
+}
+
+// A cell's list, by its coordinates modulo the grid's side: cells that far
+// apart share a list, which costs only a distance test more.
+std::size_t GateTracker::grid_index(std::int32_t x, std::int32_t y) {
+  return (static_cast<std::size_t>(static_cast<std::uint32_t>(x) & (kGridSide - 1)) << kGridSideBits) |
+         (static_cast<std::uint32_t>(y) & (kGridSide - 1));
+}
+
+void GateTracker::grid_insert(int k, double join_m) {
+  if (grid_full_) return;
+  const Pillar& p = pillars_[static_cast<std::size_t>(k)];
+  const auto ks = static_cast<std::size_t>(k);
+  grid_x_[ks] = grid_floor(grid_scaled(p.center_ne.x(), join_m));
+  grid_y_[ks] = grid_floor(grid_scaled(p.center_ne.y(), join_m));
+  const std::size_t c = grid_index(grid_x_[ks], grid_y_[ks]);
+  if (grid_stamps_[c] != grid_stamp_) {
+    grid_stamps_[c] = grid_stamp_;
+    grid_heads_[c] = -1;
+  }
+  grid_next_[ks] = grid_heads_[c];
+  grid_heads_[c] = static_cast<std::int16_t>(k);
+}
+
+void GateTracker::grid_move(int k, double join_m) {
+  if (grid_full_) return;
+  const Pillar& p = pillars_[static_cast<std::size_t>(k)];
+  const auto ks = static_cast<std::size_t>(k);
+  if (grid_floor(grid_scaled(p.center_ne.x(), join_m)) == grid_x_[ks] &&
+      grid_floor(grid_scaled(p.center_ne.y(), join_m)) == grid_y_[ks]) {
+    return;
+  }
+  const std::size_t c = grid_index(grid_x_[ks], grid_y_[ks]);
+  for (std::int16_t* link = &grid_heads_[c]; *link >= 0; link = &grid_next_[static_cast<std::size_t>(*link)]) {
+    if (*link == k) {
+      *link = grid_next_[ks];
+      break;
+    }
+  }
+  grid_insert(k, join_m);
+}
+
 int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan) {
   int n = 0;
+  if (++grid_stamp_ == 0) {  // stamps wrapped: clear them once
+    grid_stamps_.fill(0);
+    grid_stamp_ = 1;
+  }
+  grid_full_ = false;
+  const double join_m = 2.0 * config_.pillar_width_m + 0.1;
+  if (cores_.size() < static_cast<std::size_t>(boxes.capacity())) cores_.resize(static_cast<std::size_t>(boxes.capacity()));
   for (int i = 0; i < boxes.size(); ++i) {
     const Box& b = boxes[i];
     if (b.hits < 2) continue;
-    const PillarCore core = pillar_core(b, config_.pillar_width_m);
-    if (!core.ok || core.footprint_m > config_.max_footprint_m) continue;
-    // Join the stack at the same spot, or start one.
-    Pillar* p = nullptr;
-    for (int k = 0; k < n && p == nullptr; ++k) {
-      if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < 2.0 * config_.pillar_width_m + 0.1) {
-        p = &pillars_[static_cast<std::size_t>(k)];
+    CachedCore& cached = cores_[static_cast<std::size_t>(boxes.slot(i))];
+    if (cached.revision != b.revision) {
+      cached.core = pillar_core(b, config_.pillar_width_m);
+      cached.revision = b.revision;
+      // The 2 x 2 grid cells nearest to its spot: only stacks there can be
+      // within joining distance. A spot no cell can hold (not finite, or
+      // farther than any field) has none.
+      const Eigen::Vector2d& c = cached.core.center_ne;
+      cached.in_grid = std::abs(c.x()) < 1e6 && std::abs(c.y()) < 1e6 && join_m > 1e-3;
+      if (cached.in_grid) {
+        const double qx = grid_scaled(c.x(), join_m);
+        const double qy = grid_scaled(c.y(), join_m);
+        cached.x0 = grid_floor(qx);
+        cached.y0 = grid_floor(qy);
+        if (qx - cached.x0 < 0.5) --cached.x0;
+        if (qy - cached.y0 < 0.5) --cached.y0;
       }
     }
+    const PillarCore& core = cached.core;
+    if (!core.ok || core.footprint_m > config_.max_footprint_m) continue;
+    // Join the first stack (in the order they were started) at the same spot,
+    // or start one; from a spot no cell holds on, the stacks are searched one
+    // by one.
+    if (!cached.in_grid) grid_full_ = true;
+    int first = -1;
+    if (grid_full_) {
+      for (int k = 0; k < n && first < 0; ++k) {
+        if ((pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) first = k;
+      }
+    } else {
+      const std::int32_t x0 = cached.x0, y0 = cached.y0;
+      for (std::int32_t x = x0; x <= x0 + 1; ++x) {
+        for (std::int32_t y = y0; y <= y0 + 1; ++y) {
+          const std::size_t c = grid_index(x, y);
+          for (int k = grid_stamps_[c] == grid_stamp_ ? grid_heads_[c] : -1; k >= 0;
+               k = grid_next_[static_cast<std::size_t>(k)]) {
+            if ((first < 0 || k < first) &&
+                (pillars_[static_cast<std::size_t>(k)].center_ne - core.center_ne).norm() < join_m) {
+              first = k;
+            }
+          }
+        }
+      }
+    }
+    Pillar* p = first >= 0 ? &pillars_[static_cast<std::size_t>(first)] : nullptr;
     if (p == nullptr) {
       if (n == kMaxPillars) continue;
-      p = &pillars_[static_cast<std::size_t>(n++)];
+      p = &pillars_[static_cast<std::size_t>(n)];
       *p = Pillar{b.id, core.center_ne, core.min_d, core.max_d, core.footprint_m, core.hits, core.scans,
                   b.last_scan};
+      grid_insert(n, join_m);
+      ++n;
       continue;
     }
     const double w = static_cast<double>(core.hits) / (p->hits + core.hits);
@@ -46,6 +141,7 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     p->hits += core.hits;
     p->core_scans += core.scans;
     p->last_scan = std::max(p->last_scan, b.last_scan);
+    grid_move(first, join_m);  // its centre moved
   }
   // Keep the stacks that look like a pillar standing on the ground.
   int kept = 0;

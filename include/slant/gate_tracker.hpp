@@ -8,6 +8,7 @@
 // held for confirm_scans, passed once the aircraft has crossed its line.
 #include <array>
 #include <cstdint>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -76,10 +77,34 @@ class GateTracker {
     std::int64_t last_scan;
   };
   static constexpr int kMaxPillars = 128;
+  // The pillar core of the box in each slot, recomputed only when the box
+  // changed (Box::revision): most boxes are not touched by a scan.
+  struct CachedCore {
+    std::uint64_t revision = 0;  // 0: none (boxes count from 1)
+    PillarCore core;
+    bool in_grid = false;          // its spot has grid cells
+    std::int32_t x0 = 0, y0 = 0;   // the first of the 2 x 2 cells nearest to it
+  };
+  // The stacks of this scan by where they stand: cells a little over twice
+  // the joining distance wide, so a new core meets only the stacks around it.
+  static constexpr int kGridSideBits = 5;
+  static constexpr std::size_t kGridSide = std::size_t{1} << kGridSideBits;  // lists: side x side
+  static double grid_scaled(double v, double join_m);
+  static std::int32_t grid_floor(double q);
+  static std::size_t grid_index(std::int32_t x, std::int32_t y);
+  void grid_insert(int k, double join_m);
+  void grid_move(int k, double join_m);
   int gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan);
 
   GateTrackerConfig config_;
   std::array<Pillar, kMaxPillars> pillars_{};
+  std::vector<CachedCore> cores_;  // per box slot; sized at the first scan
+  std::array<std::int16_t, kGridSide * kGridSide> grid_heads_{};    // first stack of each list
+  std::array<std::uint32_t, kGridSide * kGridSide> grid_stamps_{};  // == grid_stamp_: list in use this scan
+  std::array<std::int16_t, kMaxPillars> grid_next_{};
+  std::array<std::int32_t, kMaxPillars> grid_x_{}, grid_y_{};
+  std::uint32_t grid_stamp_ = 0;
+  bool grid_full_ = false;  // a spot no cell holds: the stacks are searched one by one
   TrackedGate gate_;
   TrackedGate last_reported_;
   std::int64_t passed_at_ns_ = 0;
