@@ -43,8 +43,8 @@ class QuickEvaluation(unittest.TestCase):
         self.assertEqual(self.summary["scenarios"], ["imav2010"])
 
     def test_prints_the_target_tables(self):
-        self.assertIn("issue 3 targets:", self.proc.stdout)
-        self.assertIn("issue 7 targets:", self.proc.stdout)
+        self.assertIn("the paper's method targets:", self.proc.stdout)
+        self.assertIn("beyond the paper targets:", self.proc.stdout)
         # e.g. "imav2010 paper: valid 100.0 %, RMSE 0.065 m, max 0.226 m, p95 0.137 m; gate right at 12.5 m"
         lines = re.findall(r"^imav2010 (\w+): valid ([\d.]+) %, RMSE ([\d.]+) m, max ([\d.]+) m, p95 ([\d.]+) m; "
                            r"gate right at ([-\d.]+) m$", self.proc.stdout, re.M)
@@ -120,12 +120,13 @@ class QuickEvaluation(unittest.TestCase):
         self.assertIn("### Height: availability, accuracy and σ coverage (every scenario)", report)
 
     def test_targets_have_a_status_per_mode(self):
-        self.assertEqual(sorted({t["issue"] for t in self.summary["targets"] if t["issue"] is not None}), [3, 7])
-        self.assertEqual({t["group"] for t in self.summary["targets"]} - {3, 7}, {"height"})
+        self.assertEqual({t["group"] for t in self.summary["targets"]},
+                         {"the paper's method", "beyond the paper", "height"})
         for t in self.summary["targets"]:
             for mode in self.summary["modes"]:
                 self.assertIn(t["modes"][mode]["status"], ("PASS", "FAIL", "not measured"))
-        flat = [t for t in self.summary["targets"] if t["what"].startswith("height RMSE, flat") and t["issue"] == 3]
+        flat = [t for t in self.summary["targets"] if t["what"].startswith("height RMSE, flat")
+                and t["group"] == "the paper's method"]
         self.assertEqual(len(flat), 1)
         self.assertNotEqual(flat[0]["modes"]["paper"]["status"], "not measured")
 

@@ -290,8 +290,8 @@ class HeightTargets(unittest.TestCase):
         self.assertEqual(summary["height_targets"]["classes"]["noisy-b"]["class"], metrics.HEAVY_NOISE)
         self.assertEqual(summary["height_targets"]["pooled"]["ours"]["valid_scans"], 144)
         self.assertEqual(summary["runs"]["flat-a/ours"]["height"]["ground_scans"], 90)
-        self.assertEqual({t["group"] for t in summary["targets"]}, {3, 7, report.HEIGHT_GROUP})
-        self.assertTrue(all(t["issue"] is None for t in summary["targets"] if t["group"] == report.HEIGHT_GROUP))
+        self.assertEqual({t["group"] for t in summary["targets"]}, {report.PAPER_GROUP, report.BEYOND_GROUP, report.HEIGHT_GROUP})
+        self.assertTrue(all("issue" not in t for t in summary["targets"]))
         text = report.markdown(self.ctx, rows)
         self.assertIn("## Height: availability, error and σ coverage", text)
         section = text.split("## Height: availability, error and σ coverage")[1].split("\n## ")[0]

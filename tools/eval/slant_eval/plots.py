@@ -151,7 +151,7 @@ def detection_figure(path: Path, sweeps: dict, targets_m=(11.0, 12.5)) -> Path:
             ax.plot(k, d, marker_style, ms=3, color=colour(mode), label=f"{scenario}, {mode}", lw=style(mode)["lw"])
     pk, pd = zip(*PAPER_DETECTION)
     ax.plot(pk, pd, "X", color="black", ms=8, label="paper (values from its text)")
-    for t, name, ls in zip(targets_m, ("issue 3 target", "issue 7 target"), ("--", "-.")):
+    for t, name, ls in zip(targets_m, ("target, the paper's method", "target, beyond the paper"), ("--", "-.")):
         ax.axhline(t, color="grey", ls=ls, lw=0.9, label=f"{name}: {t:g} m")
     ax.set_xlabel("hit threshold [hits per box]")
     ax.set_ylabel("distance to the gate [m]")

@@ -1,4 +1,4 @@
-"""The report: the targets of issues 3 and 7 and the height targets per mode, the tables and the figures."""
+"""The report: the targets of the paper's method, of the method beyond it and of the height, per mode; the tables and the figures."""
 
 from __future__ import annotations
 
@@ -18,6 +18,8 @@ DECOY_SCENARIOS = ("imav2010-clutter", "decoys-side", "decoys-behind")
 
 # The height targets over every scenario: their group in the target rows, the mode
 # the per-scenario table judges, and the limits.
+PAPER_GROUP = "the paper's method"
+BEYOND_GROUP = "beyond the paper"
 HEIGHT_GROUP = "height"
 HEIGHT_TARGET_MODE = "ours"
 kAvailabilityMin = 0.99          # in every scenario
@@ -84,7 +86,7 @@ def _detection(ctx, name, mode, hits=None):
 
 
 def _confirmed(ctx, name, mode):
-    """Issue 7's "gate confirmed ahead": with the tracker reporting the gate, the first right
+    """The "gate confirmed ahead" beyond the paper: with the tracker reporting the gate, the first right
     gate while tracker_state is "confirmed"; otherwise (the paper's scorer) the first right gate."""
     s = ctx.scores.get((name, mode))
     if not s or not s.gate:
@@ -176,11 +178,11 @@ def parse_calibration(text: str) -> dict:
 
 
 def targets(ctx) -> list:
-    """[(issue, what, paper reported, target, {mode: (value text, status)})]."""
+    """[(group, what, paper reported, target, {mode: (value text, status)})]."""
     rows = []
 
-    def row(issue, what, paper, target, measure):
-        rows.append((issue, what, paper, target, {m: measure(m) for m in ctx.modes}))
+    def row(group, what, paper, target, measure):
+        rows.append((group, what, paper, target, {m: measure(m) for m in ctx.modes}))
 
     def at_most(value, limit, digits=3, unit=" m"):
         if value is None or not math.isfinite(value):
@@ -228,18 +230,18 @@ def targets(ctx) -> list:
         return (f"kappa {k:.2f}° (truth 13.50), roll {r:.2f}° (truth 0.00)", PASS if ok else FAIL)
 
     flat = "imav2010"
-    row(3, "height RMSE, flat, paper-level noise (imav2010)", "σ ≈ 0.15 m (sim)", "≤ 0.05 m",
+    row(PAPER_GROUP, "height RMSE, flat, paper-level noise (imav2010)", "σ ≈ 0.15 m (sim)", "≤ 0.05 m",
         need([flat], lambda m: at_most(_height(ctx, flat, m, "rmse_m"), 0.05)))
-    row(3, "height max error (imav2010)", "≈ 0.5 m (sim)", "≤ 0.15 m",
+    row(PAPER_GROUP, "height max error (imav2010)", "≈ 0.5 m (sim)", "≤ 0.15 m",
         need([flat], lambda m: at_most(_height(ctx, flat, m, "max_m"), 0.15)))
-    row(3, "gate detected ahead, hit threshold 20, 3 m, 5 m/s (imav2010)", "11 m", "≥ 11 m",
+    row(PAPER_GROUP, "gate detected ahead, hit threshold 20, 3 m, 5 m/s (imav2010)", "11 m", "≥ 11 m",
         need([flat], lambda m: detected(_detection(ctx, flat, m, hits=20), 11.0)))
-    row(3, "wrong gate ever reported, clutter scenario (imav2010-clutter, scans)", "5–10 candidates", "none",
+    row(PAPER_GROUP, "wrong gate ever reported, clutter scenario (imav2010-clutter, scans)", "5–10 candidates", "none",
         need(["imav2010-clutter"], lambda m: (lambda v: (f"{v} scans", PASS if v == 0 else FAIL))(
             _wrong_scans(ctx, "imav2010-clutter", m))))
-    row(3, "pillar centroid error, horizontal (imav2010, worse pillar)", "0.02 m", "≤ 0.05 m",
+    row(PAPER_GROUP, "pillar centroid error, horizontal (imav2010, worse pillar)", "0.02 m", "≤ 0.05 m",
         need([flat], lambda m: at_most(_pillar_error(ctx, flat, m), 0.05)))
-    row(3, f"replay speed, one core (timed replay: {ctx.speed_name})", "—", "≥ 20 000 scans/s", speed)
+    row(PAPER_GROUP, f"replay speed, one core (timed replay: {ctx.speed_name})", "—", "≥ 20 000 scans/s", speed)
 
     def flat7(m):
         rmse, mx = _height(ctx, flat, m, "rmse_m"), _height(ctx, flat, m, "max_m")
@@ -255,20 +257,20 @@ def targets(ctx) -> list:
             text += "; from below only: " + ", ".join(f"{n} {fmt(v, 3)}" for n, v in below.items())
         return (text, PASS if math.isfinite(worst) and worst <= 0.10 else FAIL)
 
-    row(7, "height RMSE, flat, paper-level noise 0.5° (imav2010)", "≈ 0.10 m", "≤ 0.03 m, max ≤ 0.10 m",
+    row(BEYOND_GROUP, "height RMSE, flat, paper-level noise 0.5° (imav2010)", "≈ 0.10 m", "≤ 0.03 m, max ≤ 0.10 m",
         need([flat], flat7))
-    row(7, "height RMSE, ground sloping ±5° (slope, slope-down; the worse)", "≈ 1–2 m", "≤ 0.10 m",
+    row(BEYOND_GROUP, "height RMSE, ground sloping ±5° (slope, slope-down; the worse)", "≈ 1–2 m", "≤ 0.10 m",
         need(["slope", "slope-down"], slopes))
-    row(7, "height RMSE, heavy noise: 2° attitude, 3 cm range, 5 % dropout (heavy-noise)", "≈ 0.4 m", "≤ 0.15 m",
+    row(BEYOND_GROUP, "height RMSE, heavy noise: 2° attitude, 3 cm range, 5 % dropout (heavy-noise)", "≈ 0.4 m", "≤ 0.15 m",
         need(["heavy-noise"], lambda m: at_most(_height(ctx, "heavy-noise", m, "rmse_m"), 0.15)))
     def confirmed_ahead(m):
         det, how = _confirmed(ctx, flat, m)
         value, status = detected(det, 12.5)
         return (value + how if det is not None else value, status)
 
-    row(7, "gate confirmed ahead, 3 m, 5 m/s, κ 12° (imav2010)", "≈ 10–11 m", "≥ 12.5 m",
+    row(BEYOND_GROUP, "gate confirmed ahead, 3 m, 5 m/s, κ 12° (imav2010)", "≈ 10–11 m", "≥ 12.5 m",
         need([flat], confirmed_ahead))
-    row(7, "scans with a wrong gate reported, scenarios with decoys", "many", "0",
+    row(BEYOND_GROUP, "scans with a wrong gate reported, scenarios with decoys", "many", "0",
         need(["imav2010-clutter"], wrong_total))
     def reported_pillars(m):
         vals = {}
@@ -279,10 +281,10 @@ def targets(ctx) -> list:
         text = f"{fmt(worst, 3)} m (" + ", ".join(f"{n} {fmt(v, 3)}" for n, v in vals.items()) + ")"
         return (text, PASS if math.isfinite(worst) and worst <= 0.03 else FAIL)
 
-    row(7, "pillar position error, horizontal: the pillars of the last right gate reported "
+    row(BEYOND_GROUP, "pillar position error, horizontal: the pillars of the last right gate reported "
         "(imav2010, imav2010-clutter; the worse)", "≈ 0.05 m", "≤ 0.03 m",
         need([flat, "imav2010-clutter"], reported_pillars))
-    row(7, "calibration: κ off by 1.5°, mount roll off by 1° (calibration-flat)", "—", "both within 0.1°",
+    row(BEYOND_GROUP, "calibration: κ off by 1.5°, mount roll off by 1° (calibration-flat)", "—", "both within 0.1°",
         calibration)
 
     names = list(ctx.scenarios)
@@ -373,11 +375,11 @@ def _table(header, rows) -> list:
     return lines + [""]
 
 
-def targets_table(ctx, rows, issue) -> list:
+def targets_table(ctx, rows, group) -> list:
     header = ["what", "the paper", "target"] + [f"{m}" for m in ctx.modes]
     body = []
-    for iss, what, paper, target, per_mode in rows:
-        if iss != issue:
+    for row_group, what, paper, target, per_mode in rows:
+        if row_group != group:
             continue
         body.append([what, paper, target] + [f"{v} **{s}**" if s != NOT_MEASURED else f"{v} ({s})"
                                               for v, s in (per_mode[m] for m in ctx.modes)])
@@ -495,12 +497,12 @@ def markdown(ctx, rows) -> str:
                 [[f"`{n}`", len(sc.truth["scan"]), sc.summary] for n, sc in ctx.scenarios.items()])
 
     L += ["## Targets", "", "Measured on the scenarios named in each row; **PASS**/**FAIL** against the "
-          "target of the issue. A wrong gate is a reported gate whose centre is more than 0.5 m from the true "
+          "target. A wrong gate is a reported gate whose centre is more than 0.5 m from the true "
           "gate centre or whose width is off by more than 0.6 m. Distances to the gate are horizontal, from "
-          "the true aircraft position to the true gate centre.", "", "### Issue 3 (the paper's method, built)", ""]
-    L += targets_table(ctx, rows, 3)
-    L += ["### Issue 7 (beyond the paper)", ""]
-    L += targets_table(ctx, rows, 7)
+          "the true aircraft position to the true gate centre.", "", "### The paper's method, built", ""]
+    L += targets_table(ctx, rows, PAPER_GROUP)
+    L += ["### Beyond the paper", ""]
+    L += targets_table(ctx, rows, BEYOND_GROUP)
     L += ["\"Confirmed ahead\": where the reported gate comes from the gate tracker (every reported gate "
           "has a `tracker_state`), the first scan reporting the right gate while `tracker_state` is confirmed; "
           "with the paper's scorer, which has no confirmation, the first scan reporting the right gate.", ""]
@@ -631,7 +633,7 @@ def markdown(ctx, rows) -> str:
           "(tracker when every reported gate has a tracker state). A `gate_method` column or `--final` key "
           "that is present also when no gate is reported would remove the guess.",
           "- **Fly-through waypoint and gate confidence** of the tracker: not in the CSV; not scored.",
-          "- **Pillar cores** (issue 7): the tracker's pillar positions are scored through the reported gate "
+          "- **Pillar cores**: the tracker's pillar positions are scored through the reported gate "
           "(`gate_left_*` / `gate_right_*`), but their size and bottom are not output, so Table 1 shows the "
           "boxes of `--final` (flags and wires included) for both modes.", ""]
     return "\n".join(L)
@@ -640,10 +642,10 @@ def markdown(ctx, rows) -> str:
 def console(ctx, rows) -> str:
     """The targets as plain text, for the terminal and the ctest log."""
     out = []
-    for group in (3, 7, HEIGHT_GROUP):
-        out.append(f"issue {group} targets:" if isinstance(group, int) else f"{group} targets (every scenario):")
-        for iss, what, paper, target, per_mode in rows:
-            if iss == group:
+    for group in (PAPER_GROUP, BEYOND_GROUP, HEIGHT_GROUP):
+        out.append(f"{group} targets:" if group != HEIGHT_GROUP else f"{group} targets (every scenario):")
+        for row_group, what, paper, target, per_mode in rows:
+            if row_group == group:
                 cells = "; ".join(f"{m}: {v} [{s}]" for m, (v, s) in per_mode.items())
                 out.append(f"  {what} (target {target}): {cells}")
     for (n, m), s in ctx.scores.items():
@@ -692,8 +694,8 @@ def summary(ctx, rows) -> dict:
     return {
         "quick": ctx.quick, "modes": list(ctx.modes), "scenarios": list(ctx.scenarios), "runs": runs,
         "sweeps": sweeps, "speed": ctx.speed, "errors": ctx.errors, "warnings": ctx.warnings,
-        # "issue": the issue whose target it is (3, 7), None for the height targets; "group": 3, 7 or "height".
-        "targets": [{"issue": i if isinstance(i, int) else None, "group": i, "what": w, "target": t,
+        # "group": the paper's method, beyond the paper, or the height.
+        "targets": [{"group": i, "what": w, "target": t,
                      "modes": {m: {"value": v, "status": s} for m, (v, s) in pm.items()}}
                     for i, w, _, t, pm in rows],
         "height_targets": height_targets,
