@@ -196,6 +196,8 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
       s.fail(*t->get("signing_key"), "signing_key", "must be 64 hex characters (a 32-byte key)");
     }
     s.boolean("mavlink1", c.links.mavlink1);
+    s.string("autopilot", c.links.autopilot);
+    s.number("autopilot_rate_hz", c.links.autopilot_rate_hz, 1.0, 500.0);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "height", name)) {
@@ -373,6 +375,8 @@ std::string to_toml(const Config& c) {
     << "nav_timeout_s = " << c.links.nav_timeout_s << "\n"
     << "signing_key = " << str(c.links.signing_key_hex) << "\n"
     << "mavlink1 = " << (c.links.mavlink1 ? "true" : "false") << "\n"
+    << "autopilot = " << str(c.links.autopilot) << "\n"
+    << "autopilot_rate_hz = " << c.links.autopilot_rate_hz << "\n"
     << "\n[height]\n"
     << "window = " << p.height.window << "\n"
     << "min_ground_rays = " << p.height.min_ground_rays << "\n"

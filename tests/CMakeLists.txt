@@ -153,6 +153,18 @@ foreach(mode height-gate tilt nav-loss bad-input unplug slow-disk links deadline
     set_tests_properties(slantd_${mode} PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
   endif()
 endforeach()
+# The autopilot link both ways ([links] autopilot), pymavlink playing the autopilot on a
+# pty pair (the TELEM UART) and on UDP: stream requests, TIMESYNC, faults, reboots.
+foreach(mode serial udp)
+  add_test(NAME slantd_autopilot_${mode}
+           COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_autopilot.py ${mode}
+                   $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
+  set_tests_properties(slantd_autopilot_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+  if(SLANTD_TEST_ENVIRONMENT)
+    set_tests_properties(slantd_autopilot_${mode} PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
+  endif()
+endforeach()
 # Exit codes and one-line messages of cli.md.
 function(slantd_cli_test name expected_rc expected_text)
   add_test(NAME slantd_cli:${name}

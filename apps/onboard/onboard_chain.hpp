@@ -41,6 +41,7 @@ class OnboardChain : private hokuyo::ScipListener {
   const NavBuffer& nav() const { return nav_; }
   const hokuyo::ScipParser& parser() const { return parser_; }
   const mavlink::NavDecoder& nav_decoder() const { return nav_decoder_; }
+  mavlink::NavDecoder& nav_decoder() { return nav_decoder_; }
   const ChainCounters& counters() const { return counters_; }
 
  private:

@@ -1,6 +1,7 @@
 # slantd — the 40 Hz onboard daemon. slant_daemon holds everything but main()
 # so the tests can drive its parts directly.
 add_library(slant_daemon STATIC
+  autopilot_link.cpp
   daemon.cpp
   outputs.cpp
   recorder.cpp

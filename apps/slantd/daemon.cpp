@@ -90,15 +90,40 @@ Daemon::Daemon(const DaemonOptions& options)
       sender_(static_cast<std::uint8_t>(options.config.links.sysid),
               static_cast<std::uint8_t>(options.config.links.compid),
               options.config.links.mavlink1 ? mavlink::Protocol::kV1 : mavlink::Protocol::kV2),
+      streams_(options.config.links.autopilot_rate_hz,
+               static_cast<std::uint8_t>(options.config.links.nav_sources.empty()
+                                             ? 1
+                                             : options.config.links.nav_sources[0].sysid),
+               static_cast<std::uint8_t>(
+                   options.config.links.nav_sources.empty() ||
+                           options.config.links.nav_sources[0].compid == 0
+                       ? 1
+                       : options.config.links.nav_sources[0].compid)),
       schedule_(to_ns(1.0 / options.config.realtime.rate_hz)),
       log_(128) {
   if (!(config_.realtime.rate_hz > 0.0) || config_.realtime.rate_hz > 1000.0) {
     throw StartupError("[realtime] rate_hz: must be within (0, 1000]");
   }
-  std::string e = nav_socket_.bind(config_.links.nav_udp);
-  if (!e.empty()) throw StartupError("navigation link (--nav-udp / [links] nav_udp): " + e);
+  std::string e;
+  if (!config_.links.autopilot.empty()) {
+    // One link both ways, in the place of nav_udp and out_udp.
+    try {
+      autopilot_ = std::make_unique<AutopilotLink>(config_.links.autopilot);
+    } catch (const std::exception& ex) {
+      throw StartupError(ex.what());
+    }
+    e = autopilot_->open();
+    if (!e.empty() && !autopilot_->is_serial()) {
+      throw StartupError("autopilot link ([links] autopilot): " + e);
+    }
+    if (!e.empty()) log("autopilot link: %s (trying again once a second)", e.c_str());
+  } else {
+    e = nav_socket_.bind(config_.links.nav_udp);
+    if (!e.empty()) throw StartupError("navigation link (--nav-udp / [links] nav_udp): " + e);
+  }
   bool port_given = false;
-  if (!mavlink::parse_udp_address(config_.links.out_udp, out_to_, port_given) || !port_given) {
+  if (!autopilot_ &&
+      (!mavlink::parse_udp_address(config_.links.out_udp, out_to_, port_given) || !port_given)) {
     throw StartupError("output link (--out-udp / [links] out_udp): '" + config_.links.out_udp +
                        "' is not a numeric IP:PORT");
   }
@@ -214,9 +239,14 @@ int Daemon::run(const std::atomic<bool>& stop) {
   record_event(start_ns_, "slantd: started");
   schedule_.start(start_ns_ + period_ns_);
   const std::int64_t duration_ns = options_.duration_s > 0 ? to_ns(options_.duration_s) : 0;
-  log("running at %.1f Hz; scanner %s; navigation on %s (port %u); results to %s",
-      config_.realtime.rate_hz, scanner_->link_name().c_str(), config_.links.nav_udp.c_str(),
-      static_cast<unsigned>(nav_port()), config_.links.out_udp.c_str());
+  if (autopilot_) {
+    log("running at %.1f Hz; scanner %s; autopilot link %s (navigation in, results out)",
+        config_.realtime.rate_hz, scanner_->link_name().c_str(), autopilot_->name().c_str());
+  } else {
+    log("running at %.1f Hz; scanner %s; navigation on %s (port %u); results to %s",
+        config_.realtime.rate_hz, scanner_->link_name().c_str(), config_.links.nav_udp.c_str(),
+        static_cast<unsigned>(nav_port()), config_.links.out_udp.c_str());
+  }
 
   while (!stop.load(std::memory_order_relaxed)) {
     const std::int64_t deadline = schedule_.deadline_ns();
@@ -224,11 +254,17 @@ int Daemon::run(const std::atomic<bool>& stop) {
     timer_.arm(deadline);
     std::int64_t now = monotonic_now_ns();
     while (now < deadline && !stop.load(std::memory_order_relaxed)) {
-      std::array<pollfd, 2> fds{{{timer_.fd(), POLLIN, 0}, {nav_socket_.fd(), POLLIN, 0}}};
+      std::array<pollfd, 3> fds{{{timer_.fd(), POLLIN, 0},
+                                 {nav_socket_.fd(), POLLIN, 0},
+                                 {autopilot_ ? autopilot_->fd() : -1, POLLIN, 0}}};
       const timespec guard{1, 0};
       ::ppoll(fds.data(), fds.size(), &guard, nullptr);
       // Navigation is read as it comes, so each datagram is stamped on arrival.
       if (fds[1].revents & POLLIN) drain_nav(kNavDatagramsPerWake);
+      if (fds[2].revents & POLLIN) drain_autopilot();
+      // A hung-up tty stays "readable" and reads 0 bytes: what was there is
+      // taken above, then the port is closed (and opened again once a second).
+      if (fds[2].revents & (POLLHUP | POLLERR)) autopilot_->fault("hung up (unplugged?)");
       if (fds[0].revents & POLLIN) timer_.acknowledge();
       now = monotonic_now_ns();
     }
@@ -276,6 +312,7 @@ void Daemon::cycle(std::int64_t now_ns) {
   if (cycle_hook_) cycle_hook_(cycle_index_);
   scans_this_cycle_ = 0;
   drain_nav(kNavDatagramsPerWake);
+  if (autopilot_) autopilot_cycle(now_ns);
   take_events();
   take_scans();
 
@@ -313,6 +350,97 @@ void Daemon::cycle(std::int64_t now_ns) {
     }
     recording_dropping_ = dropped > 0;
     record_drops_reported_ = status_.record_drops;
+  }
+}
+
+void Daemon::drain_autopilot() {
+  if (autopilot_) autopilot_->poll(*this);
+}
+
+void Daemon::on_bytes(const std::uint8_t* data, std::size_t n, std::int64_t arrival_ns,
+                      const sockaddr* from, socklen_t from_len) {
+  if (recorder_ && !recorder_->loop_queue().push(static_cast<std::uint8_t>(slog::Channel::kNavRx),
+                                                 arrival_ns, data, n)) {
+    ++record_drops_;
+  }
+  chain_->nav_datagram(data, n, arrival_ns, from, from_len);
+}
+
+void Daemon::on_frame(const LinkFrame& f, std::int64_t arrival_ns) {
+  if (f.msgid == mavlink::kMsgIdTimesync && f.tc1 == 0) {
+    // Someone asks our time: answer with the host clock (ns).
+    send_control(sender_.encode_timesync(frame_.data(), frame_.size(), arrival_ns, f.ts1));
+    return;
+  }
+  if (f.sysid != streams_.target_system() || f.compid != streams_.target_component()) return;
+  switch (f.msgid) {
+    case mavlink::kMsgIdHeartbeat:
+      if (f.heartbeat_autopilot != mavlink::kMavAutopilotInvalid) streams_.on_heartbeat(arrival_ns);
+      break;
+    case mavlink::kMsgIdCommandAck:
+      streams_.on_command_ack(f.ack_command, f.ack_result, arrival_ns);
+      break;
+    case mavlink::kMsgIdTimesync:
+      timesync_.on_answer(f.tc1, f.ts1, arrival_ns);
+      break;
+    case mavlink::kMsgIdAttitude:
+    case mavlink::kMsgIdAttitudeQuaternion:
+    case mavlink::kMsgIdLocalPositionNed:
+      streams_.on_message(f.msgid, f.time_boot_ms, arrival_ns);
+      break;
+    default: break;
+  }
+}
+
+void Daemon::send_control(std::size_t frame_bytes) { send(frame_bytes); }
+
+void Daemon::autopilot_cycle(std::int64_t now_ns) {
+  drain_autopilot();
+  if (autopilot_->counters().faults != autopilot_faults_seen_) {
+    autopilot_faults_seen_ = autopilot_->counters().faults;
+    log("autopilot link %s fault: %s; opening it again once a second", autopilot_->name().c_str(),
+        autopilot_->last_fault().c_str());
+    autopilot_was_streaming_ = false;
+  }
+  if (!autopilot_->is_open()) {
+    const std::uint64_t faults = autopilot_->counters().faults;
+    if (autopilot_->maintain(now_ns)) {
+      log("autopilot link %s open again (%" PRIu64 " fault%s so far)", autopilot_->name().c_str(),
+          faults, faults == 1 ? "" : "s");
+      statustext(mavlink::kMavSeverityInfo, "slant: autopilot link back");
+      streams_.link_restarted();
+    }
+    return;
+  }
+  // A reboot of the autopilot: its clock and its streams start over.
+  if (streams_.reboots() != stream_reboots_seen_) {
+    stream_reboots_seen_ = streams_.reboots();
+    timesync_.reset();
+    chain_->nav_decoder().clear_boot_offset();
+    log("autopilot rebooted: asking for its streams and its time again");
+  }
+  if (timesync_.resets() != timesync_resets_seen_) {
+    timesync_resets_seen_ = timesync_.resets();
+    chain_->nav_decoder().clear_boot_offset();
+  }
+  if (!autopilot_->is_serial() && !autopilot_->has_peer()) return;  // nowhere to send yet
+  mavlink::StreamRequester::Request r;
+  if (streams_.next_request(now_ns, r)) {
+    const std::array<float, 7> params{static_cast<float>(r.msgid), r.interval_us, 0, 0, 0, 0, 0};
+    send_control(sender_.encode_command_long(frame_.data(), frame_.size(),
+                                             streams_.target_system(),
+                                             streams_.target_component(),
+                                             mavlink::kMavCmdSetMessageInterval, 0, params));
+  }
+  if (timesync_.request_due(now_ns)) {
+    const std::int64_t ts1 = timesync_.make_request(mavlink::monotonic_now_ns());
+    send_control(sender_.encode_timesync(frame_.data(), frame_.size(), 0, ts1));
+  }
+  if (timesync_.has_offset()) chain_->nav_decoder().set_boot_offset(timesync_.offset_at(now_ns));
+  const bool streaming = streams_.streaming(now_ns);
+  if (streaming != autopilot_was_streaming_) {
+    log("autopilot streams %s", streaming ? "arriving" : "stopped: asking again");
+    autopilot_was_streaming_ = streaming;
   }
 }
 
@@ -551,6 +679,32 @@ void Daemon::update_status(std::int64_t now_ns) {
   s.record_drops = record_drops_ + sc.record_drops.load(std::memory_order_relaxed);
   s.records_written = recorder_ ? recorder_->counters().written.load() : 0;
   s.log_lines_lost = log_lost_.load(std::memory_order_relaxed);
+  if (autopilot_) {
+    s.autopilot_link = true;
+    s.autopilot_open = autopilot_->is_open();
+    s.autopilot_seen = streams_.autopilot_seen();
+    s.autopilot_streaming = streams_.streaming(now_ns);
+    s.timesync_valid = timesync_.has_offset();
+    s.timesync_offset_ms = static_cast<double>(timesync_.offset_at(now_ns)) * 1e-6;
+    s.timesync_spread_ms = static_cast<double>(timesync_.spread_ns()) * 1e-6;
+    s.timesync_rtt_ms = static_cast<double>(timesync_.rtt_ns()) * 1e-6;
+    s.timesync_drift_ppm = timesync_.drift_ppm();
+    s.timesync_answers = timesync_.answers();
+    s.stream_requests = streams_.requests();
+    s.stream_acks = streams_.acks();
+    s.autopilot_reboots = streams_.reboots();
+    s.attitude_msgid = streams_.stream(0).msgid;
+    s.autopilot = autopilot_->counters();
+    char line[200];
+    std::snprintf(line, sizeof line,
+                  "autopilot: timesync %s offset %.3f ms spread %.3f ms rtt %.3f ms drift %.1f ppm;"
+                  " streams %s, %" PRIu64 " requests, %" PRIu64 " acks, %" PRIu64 " reboots",
+                  s.timesync_valid ? "ok" : "none", s.timesync_offset_ms, s.timesync_spread_ms,
+                  s.timesync_rtt_ms, s.timesync_drift_ppm,
+                  s.autopilot_streaming ? "arriving" : "missing", s.stream_requests,
+                  s.stream_acks, s.autopilot_reboots);
+    record_event(now_ns, line);
+  }
   // update_status runs on the loop thread once a second: its first call is
   // the end of the warm-up.
   const std::int64_t faults = thread_page_faults();
@@ -572,7 +726,8 @@ Status Daemon::status_copy() const {
 void Daemon::send(std::size_t frame_bytes) {
   if (frame_bytes == 0) return;
   const std::int64_t t = monotonic_now_ns();
-  if (out_socket_.send_to(frame_.data(), frame_bytes, out_to_)) {
+  if (autopilot_ ? autopilot_->send(frame_.data(), frame_bytes)
+                 : out_socket_.send_to(frame_.data(), frame_bytes, out_to_)) {
     ++out_messages_;
   } else {
     ++out_send_errors_;
@@ -647,13 +802,27 @@ void Daemon::housekeeping() {
                       " no nav)",
                       s.drops.total(), s.drops.damaged, s.drops.queue_full, s.drops.no_navigation);
       }
+      char autopilot[160] = "";
+      if (s.autopilot_link) {
+        char sync[96];
+        if (s.timesync_valid) {
+          std::snprintf(sync, sizeof sync, "offset %.3f ms spread %.3f ms rtt %.2f ms",
+                        s.timesync_offset_ms, s.timesync_spread_ms, s.timesync_rtt_ms);
+        } else {
+          std::snprintf(sync, sizeof sync, "no timesync");
+        }
+        std::snprintf(autopilot, sizeof autopilot, " | autopilot %s, streams %s, %s",
+                      !s.autopilot_open ? "DOWN" : (s.autopilot_seen ? "up" : "silent"),
+                      s.autopilot_streaming ? "arriving" : "missing", sync);
+      }
       std::printf("slantd: t=%.1f s | height %s | nav %s | scanner %s %" PRIu64
                   "/s, %" PRIu64 " scans%s | boxes %d | gate %s | cycles %" PRIu64
                   " missed %" PRIu64
-                  " | cycle %.2f ms worst %.2f ms | wake p99 %.3f ms max %.3f ms\n",
+                  " | cycle %.2f ms worst %.2f ms | wake p99 %.3f ms max %.3f ms%s\n",
                   s.uptime_s, height, nav, scanner_state_name(s.scanner), s.scans_per_s,
                   s.scans_processed, drops, s.boxes, gate, s.cycles, s.missed_deadlines,
-                  ms(s.cycle_last_ns), ms(s.cycle_worst_ns), ms(s.wake_p99_ns), ms(s.wake_max_ns));
+                  ms(s.cycle_last_ns), ms(s.cycle_worst_ns), ms(s.wake_p99_ns), ms(s.wake_max_ns),
+                  autopilot);
       std::fflush(stdout);
     }
     if (stopping) break;
@@ -704,6 +873,17 @@ std::string Daemon::summary() const {
   }
   o << "; from another address " << s.nav_wrong_address << "; truncated " << s.nav_truncated
     << "\n";
+  if (s.autopilot_link) {
+    const AutopilotLinkCounters& a = s.autopilot;
+    o << "slantd: autopilot link: " << a.rx_frames << " frames in (" << a.rx_bad << " damaged), "
+      << a.tx_frames << " out, " << a.tx_dropped << " not sent; " << a.faults << " faults, "
+      << a.reopens << " reopened; stream requests " << s.stream_requests << ", acks "
+      << s.stream_acks << ", attitude as message " << s.attitude_msgid << ", reboots "
+      << s.autopilot_reboots << "; timesync " << s.timesync_answers << " answers, offset "
+      << std::setprecision(3) << s.timesync_offset_ms << " ms, spread " << s.timesync_spread_ms
+      << " ms, rtt " << s.timesync_rtt_ms << " ms, drift " << std::setprecision(1)
+      << s.timesync_drift_ppm << " ppm\n" << std::setprecision(3);
+  }
   o << "slantd: output: " << s.out_messages << " messages (" << s.distance_sensor_sent
     << " DISTANCE_SENSOR), " << s.out_send_errors << " send errors";
   if (recorder_) {

@@ -15,11 +15,13 @@
 #include <string>
 #include <vector>
 
+#include "autopilot_link.hpp"
 #include "onboard_chain.hpp"
 #include "outputs.hpp"
 #include "recorder.hpp"
 #include "scanner_link.hpp"
 #include "schedule.hpp"
+#include "slant/mavlink/autopilot.hpp"
 #include "slant/mavlink/sender.hpp"
 #include "slant/mavlink/udp.hpp"
 #include "spsc.hpp"
@@ -93,9 +95,25 @@ struct Status {
   // fault is a stall the cycle did not budget for: memory touched for the
   // first time, or copied after a fork). -1: not a second old yet.
   std::int64_t loop_page_faults = -1;
+  // The autopilot link ([links] autopilot), if there is one.
+  bool autopilot_link = false;
+  bool autopilot_open = false;
+  bool autopilot_seen = false;       // its HEARTBEAT has come
+  bool autopilot_streaming = false;  // attitude and position arriving
+  bool timesync_valid = false;
+  double timesync_offset_ms = 0.0;   // host time of the autopilot's boot [ms]
+  double timesync_spread_ms = 0.0;
+  double timesync_rtt_ms = 0.0;
+  double timesync_drift_ppm = 0.0;
+  std::uint64_t timesync_answers = 0;
+  std::uint64_t stream_requests = 0;
+  std::uint64_t stream_acks = 0;
+  std::uint64_t autopilot_reboots = 0;
+  std::uint32_t attitude_msgid = 0;  // the attitude message asked for
+  AutopilotLinkCounters autopilot;
 };
 
-class Daemon {
+class Daemon : private LinkSink {
  public:
   // Binds the navigation socket, opens the output socket, allocates
   // everything. Throws StartupError.
@@ -153,6 +171,13 @@ class Daemon {
   bool nav_fresh(std::int64_t now_ns, std::int64_t* age_ns) const;
   bool from_nav_source(const sockaddr_storage& from) const;
   void housekeeping();
+  // The autopilot link.
+  void drain_autopilot();
+  void autopilot_cycle(std::int64_t now_ns);
+  void on_bytes(const std::uint8_t* data, std::size_t n, std::int64_t arrival_ns,
+                const sockaddr* from, socklen_t from_len) override;
+  void on_frame(const LinkFrame& frame, std::int64_t arrival_ns) override;
+  void send_control(std::size_t frame_bytes);
   std::string meta_text(bool must, bool& ready) const;
 
   DaemonOptions options_;
@@ -164,6 +189,13 @@ class Daemon {
   sockaddr_storage out_to_{};
   mavlink::Sender sender_;
   std::unique_ptr<OnboardChain> chain_;
+  std::unique_ptr<AutopilotLink> autopilot_;
+  mavlink::StreamRequester streams_;
+  mavlink::TimeSync timesync_;
+  std::uint64_t timesync_resets_seen_ = 0;
+  std::uint64_t stream_reboots_seen_ = 0;
+  bool autopilot_was_streaming_ = false;
+  std::uint64_t autopilot_faults_seen_ = 0;
   std::unique_ptr<ScannerLink> scanner_;
   std::unique_ptr<Recorder> recorder_;
   CycleTimer timer_;

@@ -38,6 +38,11 @@ struct LinkConfig {
   double nav_timeout_s = 0.2;              // older navigation makes results invalid
   std::string signing_key_hex;             // 64 hex chars: MAVLink 2 signing on; empty: off
   bool mavlink1 = false;                   // send MAVLink 1 where a message allows it
+  // The autopilot's own link, both ways: "serial:DEVICE:BAUD" or "udp:IP:PORT"
+  // (bound; results go back to where its datagrams come from). Set, it takes
+  // the place of nav_udp and out_udp. Empty: off.
+  std::string autopilot;
+  double autopilot_rate_hz = 50.0;         // attitude and position asked at this rate
 };
 
 struct RecordingConfig {

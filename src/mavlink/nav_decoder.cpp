@@ -220,6 +220,7 @@ void NavDecoder::handle_frame(int source, std::int64_t arrival_ns, NavBatch& out
     const std::uint64_t resets_before = clock.resets();
     const std::int64_t t_ns = clock.map(arrival_ns, time_boot_ms);
     counters_.clock_resets += clock.resets() - resets_before;
+    if (use_boot_offset_) return static_cast<std::int64_t>(time_boot_ms) * 1'000'000 + boot_offset_ns_;
     return t_ns;
   };
   const double max_angle = config_.max_abs_angle_rad;

@@ -167,4 +167,23 @@ std::size_t Sender::encode_health(std::uint8_t* out, std::size_t capacity, const
   return p.finish(n, out, capacity);
 }
 
+std::size_t Sender::encode_command_long(std::uint8_t* out, std::size_t capacity,
+                                        std::uint8_t target_system,
+                                        std::uint8_t target_component, std::uint16_t command,
+                                        std::uint8_t confirmation,
+                                        const std::array<float, 7>& params) {
+  Packer p(*this);
+  const auto n = mavlink_msg_command_long_pack_status(
+      sysid_, compid_, &p.status, &p.msg, target_system, target_component, command, confirmation,
+      params[0], params[1], params[2], params[3], params[4], params[5], params[6]);
+  return p.finish(n, out, capacity);
+}
+
+std::size_t Sender::encode_timesync(std::uint8_t* out, std::size_t capacity, std::int64_t tc1,
+                                    std::int64_t ts1) {
+  Packer p(*this);
+  const auto n = mavlink_msg_timesync_pack_status(sysid_, compid_, &p.status, &p.msg, tc1, ts1);
+  return p.finish(n, out, capacity);
+}
+
 }  // namespace slant::mavlink

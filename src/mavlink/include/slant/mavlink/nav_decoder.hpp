@@ -120,6 +120,15 @@ class NavDecoder {
   const NavCounters& counters() const { return counters_; }
   const NavDecoderConfig& config() const { return config_; }
 
+  // The host time of the autopilot's boot, measured (TIMESYNC): samples are
+  // then stamped time_boot_ms + offset instead of by the arrival-time mapper
+  // (which still watches for reboots). clear_boot_offset() goes back to it.
+  void set_boot_offset(std::int64_t host_minus_boot_ns) {
+    boot_offset_ns_ = host_minus_boot_ns;
+    use_boot_offset_ = true;
+  }
+  void clear_boot_offset() { use_boot_offset_ = false; }
+
  private:
   struct State;  // generated MAVLink parse state, kept out of this header
   void handle_frame(int source, std::int64_t arrival_ns, NavBatch& out);
@@ -136,6 +145,8 @@ class NavDecoder {
   sockaddr_storage address_{};
   bool check_port_ = false;
   NavCounters counters_;
+  bool use_boot_offset_ = false;
+  std::int64_t boot_offset_ns_ = 0;
 };
 
 // Parses "IP", "IP:PORT" or "[IPv6]:PORT" (numeric only, no name lookup).

@@ -65,6 +65,15 @@ class Sender {
                                   const ObstacleBox& box);                                  // v2
   std::size_t encode_gate(std::uint8_t* out, std::size_t capacity, const Gate& gate);      // v2
   std::size_t encode_health(std::uint8_t* out, std::size_t capacity, const Health& health);  // v2
+  // COMMAND_LONG to target_system/target_component.
+  std::size_t encode_command_long(std::uint8_t* out, std::size_t capacity,
+                                  std::uint8_t target_system, std::uint8_t target_component,
+                                  std::uint16_t command, std::uint8_t confirmation,
+                                  const std::array<float, 7>& params);
+  // TIMESYNC: tc1 = 0 asks, ts1 = the asker's clock [ns]; an answer echoes ts1
+  // and puts the answerer's clock in tc1.
+  std::size_t encode_timesync(std::uint8_t* out, std::size_t capacity, std::int64_t tc1,
+                              std::int64_t ts1);
 
   // Shorthands for a FrameBuffer.
   std::size_t encode_attitude(FrameBuffer& out, std::uint32_t time_boot_ms, float roll_rad,
