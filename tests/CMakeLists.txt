@@ -154,8 +154,9 @@ foreach(mode height-gate tilt nav-loss bad-input unplug slow-disk links deadline
   endif()
 endforeach()
 # The autopilot link both ways ([links] autopilot), pymavlink playing the autopilot on a
-# pty pair (the TELEM UART) and on UDP: stream requests, TIMESYNC, faults, reboots.
-foreach(mode serial udp)
+# pty pair (the TELEM UART) and on UDP: stream requests, TIMESYNC, faults, reboots; and
+# slant-emulator --pose-from casting its scans from the pose pymavlink sends.
+foreach(mode serial udp pose-from)
   add_test(NAME slantd_autopilot_${mode}
            COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_autopilot.py ${mode}
                    $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}

@@ -19,6 +19,11 @@ MODE:
           appear, PX4-like) and sends ATTITUDE; after 7 s it reboots (4 s of silence,
           a new boot clock, its streams forgotten): slantd asks for them again and
           its TIMESYNC finds the new boot time.
+  pose-from  the closed loop without SITL: slant-emulator --pose-from udp:... casts its
+          scans from the pose this script sends (ATTITUDE_QUATERNION + LOCAL_POSITION_NED
+          at 50 Hz, hovering at 3 m, climbing to 5 m, hovering), slantd takes the same
+          pose on its autopilot link: its heights follow the pose sent (3.00 m, then
+          5.00 m), and the emulator asks for both streams.
 Exit 0 = every check held.
 """
 import math
@@ -32,7 +37,7 @@ import time
 import tty
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from slantd_peer import (SCENARIO_CLIMB, REALTIME, FAILURES, Dialect, Proc, check,  # noqa: E402
+from slantd_peer import (SCENARIO_CLIMB, SCENARIO_LEVEL, REALTIME, FAILURES, Dialect, Proc, check,  # noqa: E402
                          write)
 
 DRIFT = 200e-6   # the autopilot's clock runs this much fast
@@ -370,17 +375,115 @@ def run(args, dialect, mode):
     check(ap.bad == 0, f"{mode}: pymavlink found no bad data coming back ({ap.bad})")
 
 
+def run_pose_from(args, dialect):
+    bin_dir, work = args["bin"], args["work"]
+    d = dialect.m
+    mav = d.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def free_port():
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+        probe.close()
+        return port
+
+    emu_port, slantd_port = free_port(), free_port()
+    to_emu = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    to_emu.bind(("127.0.0.1", 0))
+    to_emu.settimeout(0.01)
+    to_slantd = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    to_slantd.bind(("127.0.0.1", 0))
+    to_slantd.settimeout(0.01)
+    scenario = write(os.path.join(work, "world.toml"), SCENARIO_LEVEL)
+    utm = os.path.join(work, "utm")
+    emu = Proc([os.path.join(bin_dir, "slant-emulator"), scenario, "--pty", utm,
+                "--pose-from", f"udp:127.0.0.1:{emu_port}"], "emulator")
+    deadline = time.monotonic() + 10
+    while not os.path.exists(utm) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    config = write(os.path.join(work, "slantd.toml"),
+                   f'[scanner]\nserial = "{utm}"\n[links]\n'
+                   f'autopilot = "udp:127.0.0.1:{slantd_port}"\nnav_sources = [[1, 1]]\n' + REALTIME)
+    slantd = Proc([os.path.join(bin_dir, "slantd"), "--config", config, "--duration", "16"],
+                  "slantd")
+    slantd.wait_for(r"autopilot link", 10)
+    parser_emu, parser_slantd = d.MAVLink(None), d.MAVLink(None)
+    asked_by_emu, received = set(), []
+    t0 = time.monotonic()
+    boot = t0 - 50.0
+
+    def z_at(t):  # hover at 3 m for 6 s, climb 2 m in 2 s, hover at 5 m
+        s_ = t - t0
+        return -3.0 if s_ < 6.0 else (-5.0 if s_ > 8.0 else -3.0 - (s_ - 6.0))
+
+    next_send = t0
+    while time.monotonic() < t0 + 16.5:
+        now = time.monotonic()
+        if now >= next_send:
+            next_send += 0.02
+            if now - t0 < 0.03:
+                to_emu.sendto(mav.heartbeat_encode(2, 3, 81, 0, 4).pack(mav), ("127.0.0.1", emu_port))
+            ms = int((now - boot) * 1000)
+            z = z_at(now)
+            vz = -1.0 if 6.0 <= now - t0 <= 8.0 else 0.0
+            frames = [mav.attitude_quaternion_encode(ms, 1.0, 0.0, 0.0, 0.0, 0, 0, 0, [0, 0, 0, 0]),
+                      mav.local_position_ned_encode(ms, -40.0, 0.0, z, 0.0, 0.0, vz)]
+            heartbeat = int(now - t0) != int(now - t0 - 0.02)
+            if heartbeat:
+                frames.append(mav.heartbeat_encode(2, 3, 81, 0, 4))
+            for f in frames:
+                data = f.pack(mav)
+                to_slantd.sendto(data, ("127.0.0.1", slantd_port))
+                # The emulator gets a stream once it has asked for it (its HEARTBEAT
+                # tells it where the autopilot is).
+                if f.get_msgId() in asked_by_emu or f.get_type() == "HEARTBEAT":
+                    to_emu.sendto(data, ("127.0.0.1", emu_port))
+        for sock, parser, sink in ((to_emu, parser_emu, None), (to_slantd, parser_slantd, received)):
+            try:
+                data = sock.recv(65536)
+            except (socket.timeout, BlockingIOError):
+                continue
+            for m in parser.parse_buffer(data) or []:
+                if sink is None:
+                    if m.get_type() == "COMMAND_LONG" and m.command == 511:
+                        asked_by_emu.add(int(m.param1))
+                else:
+                    sink.append((time.monotonic(), m))
+                    if m.get_type() == "TIMESYNC" and m.tc1 == 0:
+                        sock.sendto(mav.timesync_encode(int((time.monotonic() - boot) * 1e9),
+                                                        m.ts1).pack(mav),
+                                    ("127.0.0.1", slantd_port))
+    rc = slantd.stop()
+    emu.stop()
+    check(rc == 0, f"slantd exits 0 (got {rc})")
+    check(asked_by_emu == {31, 32}, "slant-emulator asks for ATTITUDE_QUATERNION and "
+          f"LOCAL_POSITION_NED: {sorted(asked_by_emu)}")
+    for label, a, b, want in (("hovering at 3 m", 3.0, 5.5, 3.0), ("hovering at 5 m", 10.0, 15.5, 5.0)):
+        ds = [m.current_distance / 100.0 for t, m in received
+              if m.get_type() == "DISTANCE_SENSOR" and t0 + a <= t <= t0 + b]
+        check(len(ds) >= 30 * (b - a), f"pose-from: {label}: {len(ds)} DISTANCE_SENSOR in "
+              f"{b - a:.1f} s")
+        if ds:
+            worst = max(abs(x - want) for x in ds)
+            check(worst <= 0.10, f"pose-from: {label}: slantd's height from the emulator's scans "
+                  f"cast from the pose sent, {min(ds):.2f}..{max(ds):.2f} m (within 0.10 m "
+                  f"of {want:.2f})")
+
+
 def main():
     if len(sys.argv) != 5:
         print(__doc__)
         return 2
     mode, bin_dir, dialect_dir, work = sys.argv[1:]
-    if mode not in ("serial", "udp"):
+    if mode not in ("serial", "udp", "pose-from"):
         print(__doc__)
         return 2
     os.makedirs(work, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=work, prefix=f"autopilot-{mode}-") as tmp:
-        run({"bin": bin_dir, "work": tmp}, Dialect(dialect_dir), mode)
+        if mode == "pose-from":
+            run_pose_from({"bin": bin_dir, "work": tmp}, Dialect(dialect_dir))
+        else:
+            run({"bin": bin_dir, "work": tmp}, Dialect(dialect_dir), mode)
     if FAILURES:
         print(f"{len(FAILURES)} check(s) failed")
         return 1

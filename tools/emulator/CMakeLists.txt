@@ -3,7 +3,8 @@
 add_library(slant_emulator
   src/sensor_model.cpp
   src/faults.cpp
-  src/emulator.cpp)
+  src/emulator.cpp
+  src/pose_from.cpp)
 add_library(slant::emulator ALIAS slant_emulator)
 target_include_directories(slant_emulator PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

@@ -289,6 +289,7 @@ struct Emulator::Impl {
       // The flight is over: fly it again, later, so the sensor never falls silent.
       loop_offset_ns += simulator->end_ns();
       simulator = std::make_unique<sim::Simulator>(cfg.scenario);
+      simulator->set_pose_override(cfg.pose_override);
       have_event = simulator->next(kind, scan, nav);
     }
     return have_event;
@@ -450,6 +451,7 @@ Emulator::Emulator(EmulatorConfig config) : impl_(std::make_unique<Impl>()) {
   m.cfg = std::move(config);
   if (m.cfg.drift_ppm) m.cfg.scenario.sensor.clock_drift_ppm = *m.cfg.drift_ppm;
   m.simulator = std::make_unique<sim::Simulator>(m.cfg.scenario);  // throws ScenarioError
+  m.simulator->set_pose_override(m.cfg.pose_override);
   ModelConfig mc;
   mc.clock_drift_ppm = m.cfg.scenario.sensor.clock_drift_ppm;
   mc.clock_at_zero_ms = sim::Simulator::kSensorTimeAtZeroMs;
@@ -540,6 +542,7 @@ EmulatorStats Emulator::stats() const {
 void Emulator::run(const std::atomic<bool>& stop, double duration_s) {
   Impl& m = *impl_;
   m.host_start_ns = now_ns();
+  if (m.cfg.on_start) m.cfg.on_start(m.host_start_ns);
   m.fetch_event();
   const auto limit_ns = static_cast<std::int64_t>(duration_s * 1e9);
   while (!stop.load(std::memory_order_relaxed)) {

@@ -1,13 +1,16 @@
 // slant-emulator SCENARIO.toml (--pty LINK | --tcp HOST:PORT) [--nav-udp HOST:PORT]
+//                [--pose-from udp:ADDR:PORT]
 //                [--faults SPEC] [--drift-ppm PPM] [--duration S] [--truth CSV] [--verbose]
 #include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <exception>
+#include <memory>
 #include <string>
 
 #include "slant/cli_parse.hpp"
 #include "slant/emulator/emulator.hpp"
+#include "slant/emulator/pose_from.hpp"
 #include "slant/hokuyo/transport.hpp"
 #include "slant/sim/scenario.hpp"
 
@@ -19,7 +22,7 @@ void on_signal(int) { g_stop.store(true); }
 int main(int argc, char** argv) {
   CLI::App app{"A simulated Hokuyo UTM-30LX speaking SCIP 2.0 on a pseudo-terminal or TCP, "
                "in real time, with the simulated navigation as MAVLink over UDP."};
-  std::string scenario_path, pty, tcp, nav_udp, faults, truth;
+  std::string scenario_path, pty, tcp, nav_udp, faults, truth, pose_from;
   double drift_ppm = 0.0, duration_s = 0.0, latency_ms = 0.0;
   bool verbose = false;
   app.add_option("scenario", scenario_path, "Scenario file (TOML)")->required();
@@ -27,6 +30,10 @@ int main(int argc, char** argv) {
   auto* tcp_opt = app.add_option("--tcp", tcp, "Serve on TCP HOST:PORT (the -EW sensor uses 10940)");
   pty_opt->excludes(tcp_opt);
   app.add_option("--nav-udp", nav_udp, "Send the navigation solution as MAVLink to HOST:PORT");
+  app.add_option("--pose-from", pose_from,
+                 "udp:ADDR:PORT: bind it and take the vehicle's pose from an autopilot's "
+                 "ATTITUDE_QUATERNION (or ATTITUDE) and LOCAL_POSITION_NED (1/1) instead of "
+                 "the scenario's flight (a closed loop, e.g. with ArduPilot SITL)");
   app.add_option("--faults", faults,
                  "Comma-separated faults: unplug@T[:D], stall@T, hang@T[:D], status@T[:CC], "
                  "corrupt=RATE, seed=N, tm-mode (T, D in seconds)");
@@ -68,8 +75,18 @@ int main(int argc, char** argv) {
   cfg.verbose = verbose;
   cfg.truth_path = truth;
   cfg.reply_latency_ns = static_cast<std::int64_t>(latency_ms * 1e6);
+  std::unique_ptr<slant::emulator::UdpPoseSource> pose_source;
   try {
     cfg.scenario = slant::sim::load_scenario(scenario_path);
+    if (!pose_from.empty()) {
+      pose_source = std::make_unique<slant::emulator::UdpPoseSource>(pose_from);
+      slant::emulator::UdpPoseSource* source = pose_source.get();
+      cfg.pose_override = source;
+      cfg.on_start = [source](std::int64_t host_start_ns) { source->set_host_start(host_start_ns); };
+      // The autopilot flies, for as long as it likes: the scenario gives the world.
+      cfg.scenario.duration_s = 86000.0;
+      std::printf("slant-emulator: pose from %s\n", pose_from.c_str());
+    }
     slant::emulator::Emulator emulator(std::move(cfg));
     std::signal(SIGINT, on_signal);
     std::signal(SIGTERM, on_signal);

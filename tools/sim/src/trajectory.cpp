@@ -74,6 +74,7 @@ int Trajectory::leg_at(double t_s) const {
 }
 
 Eigen::Vector3d Trajectory::position(double t_s) const {
+  if (override_) return override_->at(t_s).p_ned;
   t_s = std::clamp(t_s, 0.0, end_s_);
   const int i = leg_at(t_s);
   if (i >= static_cast<int>(legs_.size())) return end_point_;
@@ -84,6 +85,13 @@ Eigen::Vector3d Trajectory::position(double t_s) const {
 double Trajectory::hover_s(double t_s) const { return std::max(0.0, std::clamp(t_s, 0.0, end_s_) - path_time_s_); }
 
 void Trajectory::attitude(double t_s, double& roll_rad, double& pitch_rad, double& yaw_rad) const {
+  if (override_) {
+    const TruePose p = override_->at(t_s);
+    roll_rad = p.roll_rad;
+    pitch_rad = p.pitch_rad;
+    yaw_rad = p.yaw_rad;
+    return;
+  }
   t_s = std::clamp(t_s, 0.0, end_s_);
   const int i = std::min(leg_at(t_s), static_cast<int>(legs_.size()) - 1);
   yaw_rad = legs_[static_cast<std::size_t>(i)].yaw_rad + hover_yaw_rate_rad_s_ * hover_s(t_s);
@@ -93,6 +101,7 @@ void Trajectory::attitude(double t_s, double& roll_rad, double& pitch_rad, doubl
 }
 
 TruePose Trajectory::at(double t_s) const {
+  if (override_) return override_->at(t_s);
   TruePose pose;
   pose.p_ned = position(t_s);
   const double t = std::clamp(t_s, 0.0, end_s_);

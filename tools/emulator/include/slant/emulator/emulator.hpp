@@ -6,6 +6,7 @@
 // from another thread while it runs (tests do).
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -15,6 +16,7 @@
 #include "slant/emulator/faults.hpp"
 #include "slant/emulator/sensor_model.hpp"
 #include "slant/sim/scenario.hpp"
+#include "slant/sim/trajectory.hpp"
 
 namespace slant::emulator {
 
@@ -32,6 +34,10 @@ struct EmulatorConfig {
   // If set, one CSV line per scan sent (for checks by other processes):
   // sensor_time_ms,host_t_step0_ns,first_step,last_step,count,front_mm,value_sum
   std::string truth_path;
+  // --pose-from: the vehicle's pose from elsewhere (see pose_from.hpp), and
+  // what to tell it when the model clock starts (its host time [ns]).
+  const sim::PoseOverride* pose_override = nullptr;
+  std::function<void(std::int64_t host_start_ns)> on_start;
 };
 
 // One scan as the emulator sent it, with its true host time.

@@ -62,6 +62,8 @@ class Simulator {
   const Scenario& scenario() const { return scenario_; }
   const World& world() const { return world_; }
   const Trajectory& trajectory() const { return trajectory_; }
+  // Poses from `o` instead of the scenario's flight (null: the flight).
+  void set_pose_override(const PoseOverride* o) { trajectory_.set_override(o); }
 
   // Totals over the whole flight.
   std::int64_t scan_count() const { return scan_total_; }

@@ -17,8 +17,19 @@ struct TruePose {
   Eigen::Vector3d rates_frd_rad_s = Eigen::Vector3d::Zero();  // body rates p, q, r
 };
 
+// A pose from elsewhere in the place of the flight (an autopilot's, in a
+// closed loop), at flight time t_s.
+class PoseOverride {
+ public:
+  virtual ~PoseOverride() = default;
+  virtual TruePose at(double t_s) const = 0;
+};
+
 class Trajectory {
  public:
+  // From now on every pose comes from `o` (null: the flight again).
+  void set_override(const PoseOverride* o) { override_ = o; }
+
   // duration_s = 0: the flight ends at the last waypoint; longer: hovers there until then.
   Trajectory(const FlightSpec& flight, double duration_s);
 
@@ -50,6 +61,7 @@ class Trajectory {
   double roll_trim_rad_ = 0.0, pitch_trim_rad_ = 0.0;
   double sway_rad_ = 0.0, sway_period_s_ = 1.0;
   double hover_yaw_rate_rad_s_ = 0.0;
+  const PoseOverride* override_ = nullptr;
 };
 
 }  // namespace slant::sim
