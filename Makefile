@@ -130,3 +130,13 @@ sanitize-thread: deps
 .PHONY: eval
 eval: build
 	$(VENV)/bin/python tools/eval/run.py --build $(BUILD) --out docs/evaluation
+
+# The closed loop with ArduPilot SITL, by hand (tools/sitl/README.md):
+#   make sitl-check SITL=PATH/arducopter [RUNS=20]
+.PHONY: sitl-check
+RUNS ?= 20
+sitl-check:
+	@[ -n "$(SITL)" ] || { echo "sitl-check: give SITL=PATH/arducopter (an ArduCopter SITL binary)"; exit 2; }
+	cmake --build $(BUILD) --target slantd slant-emulator slant_mavlink_python -j $(JOBS)
+	$(VENV)/bin/python tools/sitl/sitl_check.py --sitl $(SITL) --bin $(BUILD)/bin \
+	  --dialect $(BUILD)/mavlink-py --runs $(RUNS)

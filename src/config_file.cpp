@@ -198,6 +198,7 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.boolean("mavlink1", c.links.mavlink1);
     s.string("autopilot", c.links.autopilot);
     s.number("autopilot_rate_hz", c.links.autopilot_rate_hz, 1.0, 500.0);
+    s.boolean("autopilot_copy_to_out_udp", c.links.autopilot_copy_to_out_udp);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "height", name)) {
@@ -377,6 +378,7 @@ std::string to_toml(const Config& c) {
     << "mavlink1 = " << (c.links.mavlink1 ? "true" : "false") << "\n"
     << "autopilot = " << str(c.links.autopilot) << "\n"
     << "autopilot_rate_hz = " << c.links.autopilot_rate_hz << "\n"
+    << "autopilot_copy_to_out_udp = " << (c.links.autopilot_copy_to_out_udp ? "true" : "false") << "\n"
     << "\n[height]\n"
     << "window = " << p.height.window << "\n"
     << "min_ground_rays = " << p.height.min_ground_rays << "\n"

@@ -122,7 +122,8 @@ Daemon::Daemon(const DaemonOptions& options)
     if (!e.empty()) throw StartupError("navigation link (--nav-udp / [links] nav_udp): " + e);
   }
   bool port_given = false;
-  if (!autopilot_ &&
+  copy_out_ = autopilot_ && config_.links.autopilot_copy_to_out_udp;
+  if ((!autopilot_ || copy_out_) &&
       (!mavlink::parse_udp_address(config_.links.out_udp, out_to_, port_given) || !port_given)) {
     throw StartupError("output link (--out-udp / [links] out_udp): '" + config_.links.out_udp +
                        "' is not a numeric IP:PORT");
@@ -726,6 +727,7 @@ Status Daemon::status_copy() const {
 void Daemon::send(std::size_t frame_bytes) {
   if (frame_bytes == 0) return;
   const std::int64_t t = monotonic_now_ns();
+  if (copy_out_) out_socket_.send_to(frame_.data(), frame_bytes, out_to_);
   if (autopilot_ ? autopilot_->send(frame_.data(), frame_bytes)
                  : out_socket_.send_to(frame_.data(), frame_bytes, out_to_)) {
     ++out_messages_;

@@ -196,6 +196,7 @@ class Daemon : private LinkSink {
   std::uint64_t stream_reboots_seen_ = 0;
   bool autopilot_was_streaming_ = false;
   std::uint64_t autopilot_faults_seen_ = 0;
+  bool copy_out_ = false;  // results to out_udp as well as to the autopilot
   std::unique_ptr<ScannerLink> scanner_;
   std::unique_ptr<Recorder> recorder_;
   CycleTimer timer_;

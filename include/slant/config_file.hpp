@@ -43,6 +43,7 @@ struct LinkConfig {
   // the place of nav_udp and out_udp. Empty: off.
   std::string autopilot;
   double autopilot_rate_hz = 50.0;         // attitude and position asked at this rate
+  bool autopilot_copy_to_out_udp = false;  // with autopilot: every result to out_udp too
 };
 
 struct RecordingConfig {
