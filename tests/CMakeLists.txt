@@ -72,6 +72,7 @@ add_test(NAME slant-emulator:bad_faults_exits_2
 # --- slog + mavlink
 slant_test(test_slog LIBS slant::slog)
 slant_test(test_mavlink LIBS slant::mavlink)
+slant_test(test_autopilot LIBS slant::mavlink)
 # Interoperability with pymavlink as the independent peer, over loopback UDP.
 add_executable(test_mavlink_peer test_mavlink_peer.cpp)
 target_link_libraries(test_mavlink_peer PRIVATE slant::mavlink)
