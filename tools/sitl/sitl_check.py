@@ -74,6 +74,7 @@ waypoints = [[0.0, 0.0, -3.0], [1.0, 0.0, -3.0]]
 range_sigma_m = 0.01
 [mount]
 kappa_deg = 12.0
+lever_arm_m = [0.0, 0.0, -0.2]
 [[object]]
 kind = "box"
 center = [{left[0]:.3f}, {left[1]:.3f}]
@@ -124,7 +125,8 @@ def run_once(args, index, distance, bearing, work):
     p_slantd, p_emu, p_out = free_port(), free_port(), free_port()
     utm = os.path.join(work, "utm")
     with open(os.path.join(work, "slantd.toml"), "w") as f:
-        f.write(f'[scanner]\nserial = "{utm}"\n[mount]\nkappa_deg = 12.0\n[links]\n'
+        f.write(f'[scanner]\nserial = "{utm}"\n[mount]\nkappa_deg = 12.0\n'
+                f'lever_arm_m = [0.0, 0.0, -0.2]\n[links]\n'
                 f'autopilot = "udp:127.0.0.1:{p_slantd}"\nautopilot_copy_to_out_udp = true\n'
                 f'out_udp = "127.0.0.1:{p_out}"\nnav_sources = [[1, 1]]\n')
     out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
