@@ -159,6 +159,8 @@ def run_once(args, index, distance, bearing, work):
         m.wait_heartbeat(timeout=30)
         for msgid, us in ((32, 50000), (173, 50000), (132, 100000)):
             m.mav.command_long_send(1, 1, 511, 0, msgid, us, 0, 0, 0, 0, 0)
+        for name in ("SIM_WIND_SPD", "SIM_WIND_TURB", "RNGFND1_TYPE", "PRX1_TYPE"):
+            m.param_fetch_one(name)  # the answers go in the result: what SITL really ran with
         track, ranges, ours, prox, gates = [], [], [], [], []
 
         def pump(t_end, until=None):
@@ -171,6 +173,8 @@ def run_once(args, index, distance, bearing, work):
                         track.append((now, msg.x, msg.y, msg.z))
                     elif kind == "RANGEFINDER":
                         ranges.append((now, msg.distance))
+                    elif kind == "PARAM_VALUE":
+                        result.setdefault("params", {})[msg.param_id] = round(msg.param_value, 3)
                     elif kind == "DISTANCE_SENSOR" and msg.get_srcComponent() == 1:
                         prox.append((now, msg.orientation, msg.current_distance / 100.0))
                 while True:
