@@ -173,7 +173,8 @@ def run_once(args, index, distance, bearing, work):
                         track.append((now, msg.x, msg.y, msg.z))
                     elif kind == "RANGEFINDER":
                         ranges.append((now, msg.distance))
-                    elif kind == "PARAM_VALUE":
+                    elif kind == "PARAM_VALUE" and msg.param_id in (
+                            "SIM_WIND_SPD", "SIM_WIND_TURB", "RNGFND1_TYPE", "PRX1_TYPE"):
                         result.setdefault("params", {})[msg.param_id] = round(msg.param_value, 3)
                     elif kind == "DISTANCE_SENSOR" and msg.get_srcComponent() == 1:
                         prox.append((now, msg.orientation, msg.current_distance / 100.0))
