@@ -79,6 +79,7 @@ add_test(NAME slant-emulator:bad_faults_exits_2
 # --- slog + mavlink
 slant_test(test_slog LIBS slant::slog)
 slant_test(test_mavlink LIBS slant::mavlink)
+slant_test(test_autopilot LIBS slant::mavlink)
 # Interoperability with pymavlink as the independent peer, over loopback UDP.
 add_executable(test_mavlink_peer test_mavlink_peer.cpp)
 target_link_libraries(test_mavlink_peer PRIVATE slant::mavlink)
@@ -159,6 +160,19 @@ foreach(mode height-gate tilt nav-loss bad-input unplug slow-disk links deadline
   set_tests_properties(slantd_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
   if(SLANTD_TEST_ENVIRONMENT)
     set_tests_properties(slantd_${mode} PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
+  endif()
+endforeach()
+# The autopilot link both ways ([links] autopilot), pymavlink playing the autopilot on a
+# pty pair (the TELEM UART) and on UDP: stream requests, TIMESYNC, faults, reboots; and
+# slant-emulator --pose-from casting its scans from the pose pymavlink sends.
+foreach(mode serial udp pose-from)
+  add_test(NAME slantd_autopilot_${mode}
+           COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_autopilot.py ${mode}
+                   $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}
+                   ${CMAKE_CURRENT_BINARY_DIR}/slantd-work)
+  set_tests_properties(slantd_autopilot_${mode} PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+  if(SLANTD_TEST_ENVIRONMENT)
+    set_tests_properties(slantd_autopilot_${mode} PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
   endif()
 endforeach()
 # Exit codes and one-line messages of cli.md.
