@@ -277,7 +277,7 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   const FilteredHeight& f = height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma, common);
   if (f.valid) {
     e.status = HeightStatus::kValid;
-    e.source = has ? source : HeightSource::kPredicted;
+    e.source = source;  // kPredicted where this scan measured nothing
     e.height_m = f.height_m;
     const double bias_m = std::max(f.height_m, 0.0) / std::max(std::tan(config_.mount.kappa_rad), 0.02) *
                           std::tan(config_.attitude_bias_sigma_deg * kDegToRad);

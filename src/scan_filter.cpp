@@ -46,14 +46,7 @@ const Scan& ScanFilter::apply(const Scan& in) {
   std::fill(removal_.begin(), removal_.begin() + n, Removal::kKept);
   if (!config_.enabled) return in;
 
-  out_.first_step = in.first_step;
-  out_.last_step = in.last_step;
-  out_.cluster = in.cluster;
-  out_.count = in.count;
-  out_.sensor_time_ms = in.sensor_time_ms;
-  out_.t_step0_ns = in.t_step0_ns;
-  out_.step_period_ns = in.step_period_ns;
-  out_.has_intensity = in.has_intensity;
+  out_.copy_header_from(in);
   std::copy(in.range_mm.begin(), in.range_mm.begin() + n, out_.range_mm.begin());
   if (in.has_intensity) std::copy(in.intensity.begin(), in.intensity.begin() + n, out_.intensity.begin());
 

@@ -38,6 +38,17 @@ struct Scan {
   // modelled: the first step of the cluster is used).
   int step_of(int i) const { return first_step + i * cluster; }
   std::int64_t time_of_step_ns(int step) const { return t_step0_ns + step * step_period_ns; }
+  // Every field but the two value arrays (whose copy is the caller's: how many).
+  void copy_header_from(const Scan& o) {
+    first_step = o.first_step;
+    last_step = o.last_step;
+    cluster = o.cluster;
+    count = o.count;
+    sensor_time_ms = o.sensor_time_ms;
+    t_step0_ns = o.t_step0_ns;
+    step_period_ns = o.step_period_ns;
+    has_intensity = o.has_intensity;
+  }
 };
 
 }  // namespace slant

@@ -51,14 +51,7 @@ void OnboardChain::on_scan(const Scan& s, const hokuyo::ScipReplyInfo&) {
   std::copy_n(s.intensity.begin(), copy_intensities, timed_.intensity.begin());
   timed_values_ = values;
   timed_intensities_ = intensities;
-  timed_.first_step = s.first_step;
-  timed_.last_step = s.last_step;
-  timed_.cluster = s.cluster;
-  timed_.count = s.count;
-  timed_.sensor_time_ms = s.sensor_time_ms;
-  timed_.t_step0_ns = s.t_step0_ns;
-  timed_.step_period_ns = s.step_period_ns;
-  timed_.has_intensity = s.has_intensity;
+  timed_.copy_header_from(s);
   const int last_step = s.step_of(s.count - 1);
   const double transfer_ns = config_.scanner.transfer_delay_ms * 1e6;
   timed_.t_step0_ns = chunk_t_ns_ - (last_step + 1) * timed_.step_period_ns -
