@@ -21,7 +21,7 @@ void NoiseEstimate::add(double ground_d_m) {
 
 const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps, double ground_rate_ned_mps,
                                            bool has_measurement, double z_m, double sigma_m,
-                                           double common_sigma_m) {
+                                           double common_sigma_m, double common_correlation) {
   out_.glitch = false;
   out_.reset = false;
   const double gap_s = static_cast<double>(t_ns - last_measurement_ns_) * 1e-9;
@@ -32,13 +32,14 @@ const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps,
     out_.sigma_m = std::sqrt(p_ + common_ * common_ + 0.25 * disagreement * disagreement);
     out_.valid = out_.sigma_m <= config_.max_sigma_m;
   };
+  const double r = sigma_m * sigma_m;
   if (!started_) {
     if (!has_measurement) {
       out_.valid = false;
       return out_;
     }
     h_ = z_m;
-    p_ = sigma_m * sigma_m;
+    p_ = r;
     common_ = common_sigma_m;
     t_ns_ = last_measurement_ns_ = t_ns;
     started_ = true;
@@ -54,26 +55,33 @@ const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps,
   p_ += (config_.terrain_sigma * config_.terrain_sigma +
          config_.velocity_sigma_mps * config_.velocity_sigma_mps) * dt;
   if (has_measurement) {
-    const double r = sigma_m * sigma_m;
+    // The estimate's common error and the measurement's share, at most, the
+    // smaller of the two: a smaller one is the larger with part of it
+    // resolved (a slope fitted from more lines), a larger one the smaller
+    // with something new added; and only as far as they are correlated.
+    const double c = common_, cm = common_sigma_m;
+    const double shared = std::clamp(common_correlation, 0.0, 1.0) * std::min(c, cm) * std::min(c, cm);
     const double innovation = z_m - h_;
-    const double common_diff = common_ - common_sigma_m;  // the common parts cancel where they agree
-    const double s = p_ + r + common_diff * common_diff;
-    const double gate = std::max(config_.gate_min_m, config_.gate_sigmas * std::sqrt(s));
+    const double s = p_ + c * c + r + cm * cm - 2.0 * shared;
+    const double gate = std::max(config_.gate_min_m, config_.gate_sigmas * std::sqrt(std::max(s, 0.0)));
     if (std::abs(innovation) > gate) {
       out_.glitch = true;
       disagreement = innovation;
       if (++glitches_ >= config_.glitch_reset_count) {  // the ground really moved: follow it
         h_ = z_m;
         p_ = r;
-        common_ = common_sigma_m;
+        common_ = cm;
         glitches_ = 0;
         out_.reset = true;
       }
-    } else {
-      const double k = p_ / (p_ + r);
+    } else if (s > 0.0) {
+      // The gain weighs the whole errors, the white parts and what of the
+      // common parts is not shared (shared parts cancel in the innovation).
+      const double k = std::clamp((p_ + c * c - shared) / s, 0.0, 1.0);
       h_ += k * innovation;
-      p_ *= (1.0 - k);
-      common_ = (1.0 - k) * common_ + k * common_sigma_m;
+      p_ = (1.0 - k) * (1.0 - k) * p_ + k * k * r;
+      common_ = std::sqrt(std::max(0.0, (1.0 - k) * (1.0 - k) * c * c + k * k * cm * cm +
+                                            2.0 * k * (1.0 - k) * shared));
       glitches_ = 0;
     }
     last_measurement_ns_ = t_ns;

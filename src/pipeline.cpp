@@ -227,14 +227,36 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   }
   // The ground this scan saw (its down coordinate): the stream the white
   // error of a per-scan median is learnt from.
-  if (paper.valid()) scan_noise_.add(paper.scan_median_m + r.pose.p_ned.z());
+  // Where this scan's line meets the ground, placed by the navigation's
+  // position and heading only: the line's own points move with the attitude
+  // error along the ray (a pitch error makes a line deeper and nearer at
+  // once), which a fit of depth over position would take for a slope.
+  Eigen::Vector2d heading = (r.pose.q_ned_body * Eigen::Vector3d::UnitX()).head<2>();
+  heading = heading.norm() > 1e-6 ? Eigen::Vector2d(heading.normalized()) : Eigen::Vector2d::UnitX();
+  // How far ahead the lines meet the ground, smoothed over about a second so
+  // that one line's error does not move its own place.
+  if (r.plane.valid) {
+    const double lead = (r.plane.point_ned - r.pose.p_ned).head<2>().norm();
+    line_lead_m_ = line_lead_m_ > 0.0 ? line_lead_m_ + (lead - line_lead_m_) / 40.0 : lead;
+  }
+  const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), placed_ne = below_ne + line_lead_m_ * heading;
+  const Eigen::Vector2d ahead_ne = r.plane.valid ? Eigen::Vector2d(r.plane.point_ned.head<2>()) : placed_ne;
+  if (paper.valid()) {
+    scan_noise_.add(paper.scan_median_m + r.pose.p_ned.z());
+    if (r.plane.valid) lines_.add(ahead_ne, placed_ne, paper.scan_median_m + r.pose.p_ned.z());
+  }
   // The ground below, from the model; else this scan's median, carried to below.
   const double line_sigma = std::sqrt(scan_noise_.variance());
   const TerrainQuery below = terrain_.ground_below(r.pose.p_ned.x(), r.pose.p_ned.y(), line_sigma);
   bool has = false;
   double z = 0.0, sigma = 0.0, common = 0.0, ground_rate = 0.0;
   HeightSource source = HeightSource::kPredicted;
-  if (below.ok) {
+  // Data right below, or within a cell of it, is the ground below. With
+  // data only further off the plane is extrapolated (the first metres over
+  // new ground, a shadow behind a step): this scan's line, carried to below,
+  // says more, and the model is kept for scans without one.
+  const bool scan_usable = paper.valid() && r.plane.valid;
+  if (below.ok && (below.gap_m <= config_.terrain.cell_m || !scan_usable)) {
     has = true;
     z = below.ground_d - r.pose.p_ned.z();
     // Successive queries share most of their cells: their errors are common,
@@ -243,38 +265,43 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     // line noise), and the ground departs from the plane through them.
     const double line_var = scan_noise_.variance();
     sigma = 0.01;
-    common = std::sqrt(line_var / std::max(1, below.scans) + below.misfit_m * below.misfit_m);
+    common = std::sqrt(line_var * below.leverage / std::max(1, below.scans) + below.misfit_m * below.misfit_m);
     // No data right below, only around it: the plane is carried over a shadow
     // (behind a step, into a ditch), where the ground may lie anywhere lower.
     if (below.gap_m > config_.terrain.cell_m) common = std::hypot(common, config_.unseen_ground_sigma_m);
     ground_rate = below.slope_n * r.pose.v_ned.x() + below.slope_e * r.pose.v_ned.y();
     source = HeightSource::kTerrain;
-  } else if (paper.valid() && r.plane.valid) {
+  } else if (scan_usable) {
     // Not seen yet: this scan's median measures the ground ahead (biased over
     // a slope, as the paper says); correct it by the rise of the ground from
-    // there to below, as far as the ground seen so far tells it, with the
-    // slope prior where it tells little. The rise's error is common to the
-    // next scans too: the filter does not average it away.
-    const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), ahead_ne = r.plane.point_ned.head<2>();
-    const double prior = (below_ne - ahead_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
-    const TerrainRise rise = terrain_.rise_between(below_ne, ahead_ne, line_sigma);
-    double delta = 0.0;
-    common = prior;
-    if (rise.ok && prior > 0.0) {
-      const double w = prior * prior / (prior * prior + rise.sigma_m * rise.sigma_m);
-      delta = w * rise.delta_d;
-      common = std::sqrt(w) * rise.sigma_m;
-    } else if (rise.ok) {
-      delta = rise.delta_d;
-      common = rise.sigma_m;
-    }
+    // there to below, as far as the lines seen so far tell it, the slope prior
+    // where they tell little. The rise's error is common to the next scans
+    // too: the filter does not average it away.
+    const TerrainRise rise = lines_.rise_between(below_ne, ahead_ne, line_sigma,
+                                                 std::tan(config_.slope_prior_deg * kDegToRad),
+                                                 config_.terrain.rise_radius_m);
+    const double delta = rise.ok ? rise.delta_d : 0.0;
+    common = rise.ok ? rise.sigma_m
+                     : (below_ne - ahead_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
     common = std::hypot(common, config_.unseen_ground_sigma_m);
     has = true;
     z = paper.scan_median_m + delta;
     sigma = std::sqrt(scan_noise_.variance());
     source = HeightSource::kScan;
   }
-  const FilteredHeight& f = height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma, common);
+  double correlation = 0.0;
+  if (has && source == last_height_source_) {
+    correlation = source == HeightSource::kTerrain
+                      ? std::exp(-(r.pose.p_ned.head<2>() - last_height_ne_).norm() /
+                                 (2.0 * config_.terrain.query_radius_m))
+                      : 1.0;
+  }
+  if (has) {
+    last_height_source_ = source;
+    last_height_ne_ = r.pose.p_ned.head<2>();
+  }
+  const FilteredHeight& f =
+      height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma, common, correlation);
   if (f.valid) {
     e.status = HeightStatus::kValid;
     e.source = source;  // kPredicted where this scan measured nothing

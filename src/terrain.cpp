@@ -104,6 +104,14 @@ TerrainQuery TerrainGrid::ground_below(double n, double e, double line_sigma_m) 
   } else {
     x = Eigen::Vector3d(atb(0) / wsum, 0.0, 0.0);  // degenerate layout: the mean
   }
+  // Leverage of the centre, 1 + m' C^-1 m for the cells' weighted centroid m
+  // and spread C (each cell spread over its own extent, so that one line of
+  // cells stays finite): the variance of the plane there over that of a mean.
+  const double cell_extent_var = config_.cell_m * config_.cell_m / 12.0;
+  Eigen::Matrix3d ata_spread = ata;
+  ata_spread(1, 1) += wsum * cell_extent_var;
+  ata_spread(2, 2) += wsum * cell_extent_var;
+  q.leverage = std::max(1.0, wsum * ata_spread.ldlt().solve(Eigen::Vector3d::UnitX())(0));
   // Residual spread of the cell means about the plane, and the points' own spread.
   double res = 0.0;
   for_each_cell(centre, r, 1, [&](const Cell&, const Eigen::Vector2d& pos, double mean, double w) {
@@ -127,71 +135,94 @@ TerrainQuery TerrainGrid::ground_below(double n, double e, double line_sigma_m) 
   return q;
 }
 
-TerrainRise TerrainGrid::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead,
-                                      double line_sigma_m) const {
-  // A plane over a 20 m radius is fixed as well by every fourth cell each way,
-  // at a sixteenth of the cost (it runs every scan in a hover).
-  constexpr int kRiseStride = 4;
-  // Scan lines closer than this along the way add no independent slope.
-  constexpr double kLineSpacing_m = 0.1;
-  // Below this baseline along the way the slope is not estimated (the prior holds).
-  constexpr double kMinBaseline_m = 1.0;
-  TerrainRise rise;
-  const double r = std::min(config_.rise_radius_m, 0.45 * config_.cell_m * config_.cells_per_side);
-  const Eigen::Vector2d way = below - ahead;
-  const double dist = way.norm();
-  if (dist < 1e-6) {
-    rise.ok = true;
-    return rise;
+void LineProfile::add(const Eigen::Vector2d& seen_ne, const Eigen::Vector2d& placed_ne, double ground_d) {
+  constexpr double kMergeDistance_m = 0.1;  // lines closer than this add no baseline
+  constexpr double kMaxMerged = 40.0;       // a second of lines: their errors may correlate beyond
+  if (size_ > 0) {
+    Line& last = lines_[static_cast<std::size_t>((head_ + kCapacity - 1) % kCapacity)];
+    if ((placed_ne - last.placed_ne).norm() < kMergeDistance_m && last.lines < kMaxMerged) {
+      const double w = 1.0 / (last.lines + 1.0);
+      last.seen_ne += w * (seen_ne - last.seen_ne);
+      last.placed_ne += w * (placed_ne - last.placed_ne);
+      last.ground_d += w * (ground_d - last.ground_d);
+      last.lines += 1.0;
+      return;
+    }
+    if ((placed_ne - last.placed_ne).norm() < kMergeDistance_m) {
+      // A full merged line at the same place: it is the newest again, its
+      // mean follows the new lines slowly (a drifting hover).
+      last.seen_ne += (seen_ne - last.seen_ne) / kMaxMerged;
+      last.placed_ne += (placed_ne - last.placed_ne) / kMaxMerged;
+      last.ground_d += (ground_d - last.ground_d) / kMaxMerged;
+      return;
+    }
   }
-  const Eigen::Vector2d u = way / dist;
-  // Two passes over the cells: the plane d = a + b dn + c de, then its
-  // residuals and the spread of the cells along the way.
-  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
-  double wsum = 0.0, s_sum = 0.0;
-  int cells = 0;
-  std::int64_t scan_lo = INT64_MAX, scan_hi = INT64_MIN;
-  for_each_cell(ahead, r, kRiseStride, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
-    const Eigen::Vector3d a(1.0, pos.x(), pos.y());
-    ata += w * a * a.transpose();
-    atb += w * mean * a;
-    wsum += w;
-    s_sum += w * pos.dot(u);
-    ++cells;
-    scan_lo = std::min(scan_lo, c.first_scan);
-    scan_hi = std::max(scan_hi, c.last_scan);
-  });
-  if (cells < config_.min_cells) return rise;
-  const Eigen::LDLT<Eigen::Matrix3d> ldlt(ata);
-  if (ldlt.info() != Eigen::Success || std::abs(ldlt.vectorD().minCoeff()) <= 1e-9 * wsum) return rise;
-  const Eigen::Vector3d x = ldlt.solve(atb);
-  const double s_mean = s_sum / wsum;
-  double res = 0.0, var_s = 0.0, cell_noise = 0.0;
-  for_each_cell(ahead, r, kRiseStride, [&](const Cell& c, const Eigen::Vector2d& pos, double mean, double w) {
-    const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
-    res += w * d * d;
-    const double lines = static_cast<double>(std::min<std::int64_t>(c.last_scan - c.first_scan + 1, 16));
-    cell_noise += w * line_sigma_m * line_sigma_m / lines;
-    const double s = pos.dot(u) - s_mean;
-    var_s += w * s * s;
-  });
-  var_s /= wsum;
-  // The scans behind the slope along the way count only as far as they lie at
-  // different places along it: a hover scans one line many times, and the
-  // spread of its cells is the cells' size, not a baseline.
-  const double extent_m = std::sqrt(12.0 * var_s);  // of a uniform spread
-  rise.scans = static_cast<int>(std::min<double>(static_cast<double>(scan_hi - scan_lo + 1),
-                                                 std::max(1.0, extent_m / kLineSpacing_m)));
-  if (var_s <= 0.0 || extent_m < kMinBaseline_m) return rise;
-  // Slope along the way from N lines spread var_s: var(slope) = s^2 / (N var_s);
-  // and the ground below departs from the plane as much as the cells do
-  // beyond their own noise.
-  const double slope_var = line_sigma_m * line_sigma_m / (rise.scans * var_s);
-  rise.delta_d = x(1) * way.x() + x(2) * way.y();
-  const double misfit_var = std::max(0.0, (res - cell_noise) / wsum);  // beyond the cells' own noise
-  rise.sigma_m = std::sqrt(dist * dist * slope_var + misfit_var);
-  rise.ok = std::isfinite(rise.sigma_m);
+  lines_[static_cast<std::size_t>(head_)] = Line{seen_ne, placed_ne, ground_d, 1.0};
+  head_ = (head_ + 1) % kCapacity;
+  size_ = std::min(size_ + 1, kCapacity);
+}
+
+TerrainRise LineProfile::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead,
+                                      double line_sigma_m, double slope_prior_sigma, double radius_m) const {
+  TerrainRise rise;
+  if (slope_prior_sigma <= 0.0 || line_sigma_m <= 0.0) return rise;
+  const auto near = [&](const Line& l) { return (l.placed_ne - ahead).squaredNorm() <= radius_m * radius_m; };
+  // Weighted by the lines merged into each entry.
+  double n = 0.0, w_total = 0.0, z_sum = 0.0, inverse_weights = 0.0;
+  Eigen::Vector2d x_sum = Eigen::Vector2d::Zero(), w_sum = Eigen::Vector2d::Zero();
+  for (int i = 0; i < size_; ++i) {
+    const Line& l = lines_[static_cast<std::size_t>(i)];
+    if (!near(l)) continue;
+    n += 1.0;
+    w_total += l.lines;
+    inverse_weights += 1.0 / l.lines;
+    x_sum += l.lines * (l.seen_ne - ahead);
+    w_sum += l.lines * (l.placed_ne - ahead);
+    z_sum += l.lines * l.ground_d;
+  }
+  if (n < 1.0) return rise;
+  const Eigen::Vector2d x_mean = x_sum / w_total, w_mean = w_sum / w_total;
+  const double z_mean = z_sum / w_total;
+  // Moments about the means: instrument w with the places x, with itself, and with the depths.
+  Eigen::Matrix2d s_wx = Eigen::Matrix2d::Zero(), s_ww = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d s_wz = Eigen::Vector2d::Zero();
+  for (int i = 0; i < size_; ++i) {
+    const Line& l = lines_[static_cast<std::size_t>(i)];
+    if (!near(l)) continue;
+    const Eigen::Vector2d dx = l.seen_ne - ahead - x_mean, dw = l.placed_ne - ahead - w_mean;
+    const double dz = l.ground_d - z_mean;
+    s_wx += l.lines * dw * dx.transpose();
+    s_ww += l.lines * dw * dw.transpose();
+    s_wz += l.lines * dw * dz;
+  }
+  // Instrumental-variable fit with the prior: the lines' information on the
+  // slope g is s_xw s_ww^-1 s_wx / s^2 (a plain fit's spread / s^2 where the
+  // instrument is the place itself); s_ww holds at least the spread of one
+  // place (a line), so that a straight track stays finite across it.
+  const double line_var = line_sigma_m * line_sigma_m;
+  constexpr double kPlaceSpread_m2 = 0.01;  // (0.1 m)^2 per line
+  const Eigen::Matrix2d s_ww_inv = (s_ww + w_total * kPlaceSpread_m2 * Eigen::Matrix2d::Identity()).inverse();
+  const Eigen::Matrix2d a = s_wx.transpose() * s_ww_inv;  // s_xw s_ww^-1
+  const Eigen::Matrix2d information =
+      a * s_wx / line_var + Eigen::Matrix2d::Identity() / (slope_prior_sigma * slope_prior_sigma);
+  const Eigen::LDLT<Eigen::Matrix2d> ldlt(information);
+  const Eigen::Vector2d slope = ldlt.solve(a * s_wz / line_var);
+  const Eigen::Matrix2d slope_cov = ldlt.solve(Eigen::Matrix2d::Identity());
+  // The lines' scatter about the plane beyond their own noise: the ground
+  // departs from a plane, and below may too.
+  double residual = 0.0;
+  for (int i = 0; i < size_; ++i) {
+    const Line& l = lines_[static_cast<std::size_t>(i)];
+    if (!near(l)) continue;
+    const double r = l.ground_d - z_mean - slope.dot(l.seen_ne - ahead - x_mean);
+    residual += r * r;
+  }
+  const double misfit_var = n > 6.0 ? std::max(0.0, (residual - line_var * inverse_weights) / (n - 3.0)) : 0.0;
+  const Eigen::Vector2d way = below - ahead;
+  rise.delta_d = slope.dot(way);
+  rise.sigma_m = std::sqrt(std::max(0.0, way.dot(slope_cov * way)) + misfit_var);
+  rise.scans = static_cast<int>(w_total);
+  rise.ok = std::isfinite(rise.sigma_m) && std::isfinite(rise.delta_d);
   return rise;
 }
 

@@ -163,3 +163,75 @@ TEST_CASE("noise estimate: the white error of a stream, robust to a step") {
   for (int i = 0; i < 4; ++i) n.add(10.0);  // a 10 m step counts as 4 sigma once
   CHECK(std::sqrt(n.variance()) < 0.25);
 }
+
+TEST_CASE("terrain query: the plane's leverage grows where the cells lie to one side") {
+  TerrainGrid g;
+  for (double n = -1.5; n <= 1.5; n += 0.1)
+    for (double e = -1.5; e <= 1.5; e += 0.1) g.add_ground_point(Eigen::Vector3d(n, e, 3.0), 1);
+  const TerrainQuery centred = g.ground_below(0.0, 0.0, 0.05);
+  REQUIRE(centred.ok);
+  CHECK(centred.leverage == Approx(1.0).margin(0.05));
+  const TerrainQuery edge = g.ground_below(1.4, 0.0, 0.05);  // the data ends 0.1 m beyond: mostly behind
+  REQUIRE(edge.ok);
+  CHECK(edge.leverage > 2.0);
+  CHECK(edge.ground_d == Approx(3.0).margin(1e-6));
+}
+
+namespace {
+// A scan line 14 m ahead (kappa 12 deg, 3 m up) whose pitch error delta moves
+// it along its rays: deeper by R cos(kappa) delta and nearer by R sin(kappa) delta.
+void add_line(LineProfile& lines, double aircraft_n, double ground_d_ahead, double delta_rad) {
+  const double kappa = 12.0 * M_PI / 180.0, lead = 3.0 / std::tan(kappa), range = std::hypot(lead, 3.0);
+  const Eigen::Vector2d placed(aircraft_n + lead, 0.0);
+  const Eigen::Vector2d seen(aircraft_n + lead - range * std::sin(kappa) * delta_rad, 0.0);
+  lines.add(seen, placed, ground_d_ahead + range * std::cos(kappa) * delta_rad);
+}
+}  // namespace
+
+TEST_CASE("line profile: a hover's attitude noise is no slope; the prior holds") {
+  LineProfile lines;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> pitch(0.0, 0.5 * M_PI / 180.0);
+  for (int k = 0; k < 2400; ++k) add_line(lines, 0.0, 3.0, pitch(rng));  // a minute in one place
+  const double prior = std::tan(3.0 * M_PI / 180.0);
+  const TerrainRise rise = lines.rise_between({0.0, 0.0}, {14.1, 0.0}, 0.12, prior, 20.0);
+  REQUIRE(rise.ok);
+  // A plain fit of depth over the lines' seen places would find the rays'
+  // own slope (1 / tan 12 deg) and carry the ground 14 m by metres.
+  CHECK(std::abs(rise.delta_d) < 0.1);
+  CHECK(rise.sigma_m == Approx(14.1 * prior).epsilon(0.05));
+}
+
+TEST_CASE("line profile: a pass over a 5 deg slope learns the slope, honest about it") {
+  const double slope = std::tan(5.0 * M_PI / 180.0);  // the ground goes down northward
+  std::mt19937 rng(6);
+  std::normal_distribution<double> pitch(0.0, 0.5 * M_PI / 180.0);
+  int within = 0;
+  constexpr int kFlights = 40;
+  for (int flight = 0; flight < kFlights; ++flight) {
+    LineProfile lines;
+    double n = 0.0;
+    for (int k = 0; k < 80; ++k, n += 0.125) add_line(lines, n, 3.0 + slope * (n + 14.1), pitch(rng));  // 2 s at 5 m/s
+    const TerrainRise rise = lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, std::tan(3.0 * M_PI / 180.0), 20.0);
+    REQUIRE(rise.ok);
+    CHECK(rise.sigma_m < 0.2);  // far less than the prior's 0.74 m
+    if (std::abs(rise.delta_d - (-slope * 14.1)) <= 2.0 * rise.sigma_m) ++within;
+  }
+  CHECK(within >= 34);  // about 95 % of 40 within 2 sigma
+}
+
+TEST_CASE("height filter: a measurement with an independent common error is weighed by its whole error") {
+  HeightFilter shared, independent;
+  std::int64_t t = 0;
+  for (int i = 0; i < 400; ++i, t += 25'000'000) {
+    shared.update(t, 0.0, 0.0, true, 3.0, 0.1, 0.3);
+    independent.update(t, 0.0, 0.0, true, 3.0, 0.1, 0.3);
+  }
+  // The same slope error as before (correlation 1): only the white parts weigh.
+  const FilteredHeight& a = shared.update(t, 0.0, 0.0, true, 3.2, 0.01, 0.3, 1.0);
+  CHECK(a.height_m > 3.18);
+  // A new source with an independent error as large: half way, and more certain.
+  const FilteredHeight& b = independent.update(t, 0.0, 0.0, true, 3.2, 0.01, 0.3, 0.0);
+  CHECK(b.height_m == Approx(3.1).margin(0.01));
+  CHECK(b.sigma_m == Approx(0.3 / std::sqrt(2.0)).margin(0.01));
+}

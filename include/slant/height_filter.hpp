@@ -62,13 +62,16 @@ class HeightFilter {
   // and the rate at which the ground below goes down as the aircraft moves
   // over it (slope times ground speed, NED), then, if has_measurement, fuses
   // z_m. Its error has a white part (sigma_m, independent from scan to scan)
-  // and a common part (common_sigma_m: shared with the measurements before
-  // and after it, e.g. the slope between the ground seen and the ground below).
-  // Averaging shrinks only the white part; the common part of the estimate
-  // follows the gains (full correlation), so it fades only as measurements
-  // without it take over. FilteredHeight::sigma_m holds both.
+  // and a common part (common_sigma_m, e.g. the slope between the ground seen
+  // and the ground below, or the cells a terrain query shares with the last
+  // one), correlated with the last measurement's common part by
+  // common_correlation (1: the same error, 0: an independent one, as when the
+  // source changes). Averaging shrinks only the white part; a measurement
+  // whose common error is not shared with the estimate's is weighed by its
+  // whole error. FilteredHeight::sigma_m holds both parts.
   const FilteredHeight& update(std::int64_t t_ns, double vz_ned_mps, double ground_rate_ned_mps,
-                               bool has_measurement, double z_m, double sigma_m, double common_sigma_m = 0.0);
+                               bool has_measurement, double z_m, double sigma_m, double common_sigma_m = 0.0,
+                               double common_correlation = 1.0);
   const FilteredHeight& last() const { return out_; }
   void reset() { started_ = false; out_ = {}; }
 

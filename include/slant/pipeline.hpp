@@ -138,8 +138,15 @@ class Pipeline {
   ScanFilter prefilter_;
   HeightEstimator height_;
   TerrainGrid terrain_;
+  LineProfile lines_;
+  double line_lead_m_ = 0.0;  // smoothed horizontal distance to the scan line
   HeightFilter height_filter_;
   NoiseEstimate scan_noise_;
+  // Where and from what the last height measurement came: its common error
+  // carries on to the next only from the same source, and over the ground
+  // only as far as the terrain cells are the same.
+  HeightSource last_height_source_ = HeightSource::kNone;
+  Eigen::Vector2d last_height_ne_ = Eigen::Vector2d::Zero();
   GroundSeparator ground_;
   BoxMerger boxes_;
   GateScorer gate_;

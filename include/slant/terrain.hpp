@@ -5,6 +5,7 @@
 // moves with the aircraft (a ring buffer of cells), and the height is read
 // from the ground directly below — right over slopes and steps, where the
 // per-scan estimate is biased by the ground ahead.
+#include <array>
 #include <cstdint>
 #include <vector>
 
@@ -20,7 +21,7 @@ struct TerrainConfig {
   int min_points_per_cell = 2;
   // Where the ground below has not been seen yet, the per-scan height (of the
   // ground ahead) is corrected by the rise of the ground between there and
-  // below, from the plane through the ground seen within this radius.
+  // below, from the scan lines seen within this radius (LineProfile).
   double rise_radius_m = 20.0;
 };
 
@@ -42,6 +43,10 @@ struct TerrainQuery {
   int cells = 0;          // cells used
   int scans = 0;          // scan lines behind it (as far as they lie apart)
   double gap_m = 0.0;     // from the query point to the nearest cell with data (a shadow behind a step)
+  // How much the plane's value at the query point is more uncertain than the
+  // mean of its cells: 1 with the cells all round it, more where they lie to
+  // one side (the plane is extrapolated: the first metres over new ground).
+  double leverage = 1.0;
 };
 
 class TerrainGrid {
@@ -57,13 +62,6 @@ class TerrainGrid {
   // a cell's mean is that noisy over the lines it holds, and residuals beyond
   // it are the ground departing from the plane. 0: from the points' spread.
   TerrainQuery ground_below(double n, double e, double line_sigma_m = 0.0) const;
-  // The rise from the ground ahead to the ground below, with its uncertainty
-  // (large while few scans span the way: a single scan line fits any slope).
-  // line_sigma_m: the error common to one scan's points (attitude noise seen
-  // at the scan line's distance), the independent data of the slope being
-  // scan lines at different places along the way, not points.
-  TerrainRise rise_between(const Eigen::Vector2d& below_ne, const Eigen::Vector2d& ahead_ne,
-                           double line_sigma_m) const;
   void clear();
 
  private:
@@ -87,6 +85,44 @@ class TerrainGrid {
   TerrainConfig config_;
   std::int32_t mask_;
   std::vector<Cell> cells_;
+};
+
+// Where each recent scan line met the ground ahead: one point per line (its
+// median ray), because a line's points share its attitude error and only
+// lines at different places tell a slope. Before the aircraft is over ground
+// it has seen, the rise from the ground ahead to the ground below comes from
+// these lines' slope, a Bayesian fit with a prior on the slope: a single line
+// or a hover fits any slope, and the prior holds there.
+// A line's attitude error moves it along its rays (deeper and nearer at once),
+// which a plain fit of depth over place would take for a slope (in a hover,
+// the slope of the rays themselves). So each line also carries a place free
+// of that error (the navigation's position and heading, a smoothed distance
+// ahead), and the fit uses it as an instrument for the line's place.
+// Lines placed where the last one was (a hover) merge into it, up to a
+// second's worth, so that a long hover keeps the approach's lines.
+// Fixed size, no heap.
+class LineProfile {
+ public:
+  static constexpr int kCapacity = 800;  // 20 s at 40 Hz
+
+  // seen_ne: where the line's points are; placed_ne: the error-free place.
+  void add(const Eigen::Vector2d& seen_ne, const Eigen::Vector2d& placed_ne, double ground_d);
+  // Rise from ahead to below, from the lines placed within radius_m of ahead,
+  // each with the white error line_sigma_m, the slope (each way) a priori
+  // within slope_prior_sigma (a tangent). Its sigma_m holds the slope's
+  // posterior uncertainty over the way and the ground's departure from a plane.
+  TerrainRise rise_between(const Eigen::Vector2d& below_ne, const Eigen::Vector2d& ahead_ne, double line_sigma_m,
+                           double slope_prior_sigma, double radius_m) const;
+  void clear() { head_ = size_ = 0; }
+
+ private:
+  struct Line {
+    Eigen::Vector2d seen_ne, placed_ne;  // means over the lines merged
+    double ground_d;
+    double lines;  // merged into it (its error variance is the line's over this)
+  };
+  std::array<Line, kCapacity> lines_{};
+  int head_ = 0, size_ = 0;
 };
 
 }  // namespace slant
