@@ -29,18 +29,24 @@ const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps,
   double disagreement = 0.0;  // of a gated-out measurement: the estimate is in doubt by half of it
   const auto finish = [&] {
     out_.height_m = h_;
-    out_.sigma_m = std::sqrt(p_ + common_ * common_ + 0.25 * disagreement * disagreement);
+    out_.sigma_m = std::sqrt(p_ + alpha_ * alpha_ * common_ * common_ + other_var_ +
+                             0.25 * disagreement * disagreement);
     out_.valid = out_.sigma_m <= config_.max_sigma_m;
   };
   const double r = sigma_m * sigma_m;
+  const auto start = [&] {
+    h_ = z_m;
+    p_ = r;
+    alpha_ = 1.0;
+    other_var_ = 0.0;
+    common_ = common_sigma_m;
+  };
   if (!started_) {
     if (!has_measurement) {
       out_.valid = false;
       return out_;
     }
-    h_ = z_m;
-    p_ = r;
-    common_ = common_sigma_m;
+    start();
     t_ns_ = last_measurement_ns_ = t_ns;
     started_ = true;
     glitches_ = 0;
@@ -55,33 +61,38 @@ const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps,
   p_ += (config_.terrain_sigma * config_.terrain_sigma +
          config_.velocity_sigma_mps * config_.velocity_sigma_mps) * dt;
   if (has_measurement) {
-    // The estimate's common error and the measurement's share, at most, the
-    // smaller of the two: a smaller one is the larger with part of it
-    // resolved (a slope fitted from more lines), a larger one the smaller
-    // with something new added; and only as far as they are correlated.
-    const double c = common_, cm = common_sigma_m;
-    const double shared = std::clamp(common_correlation, 0.0, 1.0) * std::min(c, cm) * std::min(c, cm);
+    // The source's common error moves on, b' = keep b + new: a smaller one
+    // is the last with part of it resolved (their covariance is the smaller
+    // variance), a larger one the last with something new added, shared
+    // only as far as correlated. The estimate's share alpha b is re-expressed
+    // in b'; the rest of b goes to the other common errors it carries.
+    const double c2 = common_ * common_, cm2 = common_sigma_m * common_sigma_m;
+    const double keep = c2 > 0.0 ? std::clamp(common_correlation, 0.0, 1.0) * std::min(c2, cm2) / c2 : 0.0;
+    double alpha = 0.0, other_var = other_var_ + alpha_ * alpha_ * c2;
+    if (keep > 0.0 && cm2 > 0.0) {
+      alpha = alpha_ * keep * c2 / cm2;
+      other_var = other_var_ + alpha_ * alpha_ * std::max(0.0, c2 - keep * keep * c2 * c2 / cm2);
+    }
+    // z = h + b' + white; the estimate's error is its white part, alpha b'
+    // and the other common errors.
     const double innovation = z_m - h_;
-    const double s = p_ + c * c + r + cm * cm - 2.0 * shared;
+    const double s = p_ + other_var + r + (alpha - 1.0) * (alpha - 1.0) * cm2;
     const double gate = std::max(config_.gate_min_m, config_.gate_sigmas * std::sqrt(std::max(s, 0.0)));
     if (std::abs(innovation) > gate) {
       out_.glitch = true;
       disagreement = innovation;
       if (++glitches_ >= config_.glitch_reset_count) {  // the ground really moved: follow it
-        h_ = z_m;
-        p_ = r;
-        common_ = cm;
+        start();
         glitches_ = 0;
         out_.reset = true;
       }
     } else if (s > 0.0) {
-      // The gain weighs the whole errors, the white parts and what of the
-      // common parts is not shared (shared parts cancel in the innovation).
-      const double k = std::clamp((p_ + c * c - shared) / s, 0.0, 1.0);
+      const double k = std::clamp((p_ + other_var + alpha * (alpha - 1.0) * cm2) / s, 0.0, 1.0);
       h_ += k * innovation;
       p_ = (1.0 - k) * (1.0 - k) * p_ + k * k * r;
-      common_ = std::sqrt(std::max(0.0, (1.0 - k) * (1.0 - k) * c * c + k * k * cm * cm +
-                                            2.0 * k * (1.0 - k) * shared));
+      alpha_ = (1.0 - k) * alpha + k;
+      other_var_ = (1.0 - k) * (1.0 - k) * other_var;
+      common_ = common_sigma_m;
       glitches_ = 0;
     }
     last_measurement_ns_ = t_ns;

@@ -256,7 +256,16 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   // new ground, a shadow behind a step): this scan's line, carried to below,
   // says more, and the model is kept for scans without one.
   const bool scan_usable = paper.valid() && r.plane.valid;
-  if (below.ok && (below.gap_m <= config_.terrain.cell_m || !scan_usable)) {
+  const LineProfile::Shadow shadow = lines_.shadow_below(below_ne);
+  if (shadow.found) {
+    // Hidden behind a rim: no ground right below was seen, and the ground
+    // seen beyond the shadow is where the hidden ground most likely is.
+    has = true;
+    z = shadow.far_ground_d - r.pose.p_ned.z();
+    sigma = 0.01;
+    common = std::hypot(line_sigma / std::sqrt(static_cast<double>(shadow.lines)), config_.unseen_ground_sigma_m);
+    source = HeightSource::kTerrain;
+  } else if (below.ok && (below.gap_m <= config_.terrain.cell_m || !scan_usable)) {
     has = true;
     z = below.ground_d - r.pose.p_ned.z();
     // Successive queries share most of their cells: their errors are common,
@@ -289,14 +298,19 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     sigma = std::sqrt(scan_noise_.variance());
     source = HeightSource::kScan;
   }
+  // Off the ground the model has seen: what the estimate carried from it
+  // holds below only as far as the ground goes on as it was.
+  if (has && source != HeightSource::kTerrain && last_height_source_ == HeightSource::kTerrain)
+    height_filter_.widen(config_.unseen_ground_sigma_m);
   double correlation = 0.0;
-  if (has && source == last_height_source_) {
+  if (has && source == last_height_source_ && shadow.found == last_in_shadow_) {
     correlation = source == HeightSource::kTerrain
                       ? std::exp(-(r.pose.p_ned.head<2>() - last_height_ne_).norm() /
                                  (2.0 * config_.terrain.query_radius_m))
                       : 1.0;
   }
   if (has) {
+    last_in_shadow_ = shadow.found;
     last_height_source_ = source;
     last_height_ne_ = r.pose.p_ned.head<2>();
   }

@@ -136,26 +136,26 @@ TerrainQuery TerrainGrid::ground_below(double n, double e, double line_sigma_m) 
 }
 
 void LineProfile::add(const Eigen::Vector2d& seen_ne, const Eigen::Vector2d& placed_ne, double ground_d) {
-  constexpr double kMergeDistance_m = 0.1;  // lines closer than this add no baseline
-  constexpr double kMaxMerged = 40.0;       // a second of lines: their errors may correlate beyond
-  if (size_ > 0) {
-    Line& last = lines_[static_cast<std::size_t>((head_ + kCapacity - 1) % kCapacity)];
-    if ((placed_ne - last.placed_ne).norm() < kMergeDistance_m && last.lines < kMaxMerged) {
-      const double w = 1.0 / (last.lines + 1.0);
-      last.seen_ne += w * (seen_ne - last.seen_ne);
-      last.placed_ne += w * (placed_ne - last.placed_ne);
-      last.ground_d += w * (ground_d - last.ground_d);
-      last.lines += 1.0;
-      return;
-    }
-    if ((placed_ne - last.placed_ne).norm() < kMergeDistance_m) {
-      // A full merged line at the same place: it is the newest again, its
-      // mean follows the new lines slowly (a drifting hover).
-      last.seen_ne += (seen_ne - last.seen_ne) / kMaxMerged;
-      last.placed_ne += (placed_ne - last.placed_ne) / kMaxMerged;
-      last.ground_d += (ground_d - last.ground_d) / kMaxMerged;
-      return;
-    }
+  recent_[static_cast<std::size_t>(recent_head_)] = Line{seen_ne, placed_ne, ground_d, 1.0};
+  recent_head_ = (recent_head_ + 1) % kRecent;
+  recent_size_ = std::min(recent_size_ + 1, kRecent);
+  ++added_;
+  find_jump();
+  // Lines placed closer than this to one of the last few add no baseline
+  // over the way to below (a hover, whose heading and position jitter).
+  constexpr double kMergeDistance_m = 0.25;
+  constexpr int kMergeWith = 4;
+  constexpr double kMaxMerged = 40.0;  // a second of lines: their errors may correlate beyond
+  for (int k = 0; k < std::min(kMergeWith, size_); ++k) {
+    Line& l = lines_[static_cast<std::size_t>((head_ - 1 - k + kCapacity) % kCapacity)];
+    if ((placed_ne - l.placed_ne).norm() >= kMergeDistance_m) continue;
+    // A full line's mean follows new lines slowly (a drifting hover).
+    const double w = 1.0 / (std::min(l.lines, kMaxMerged - 1.0) + 1.0);
+    l.seen_ne += w * (seen_ne - l.seen_ne);
+    l.placed_ne += w * (placed_ne - l.placed_ne);
+    l.ground_d += w * (ground_d - l.ground_d);
+    l.lines = std::min(l.lines + 1.0, kMaxMerged);
+    return;
   }
   lines_[static_cast<std::size_t>(head_)] = Line{seen_ne, placed_ne, ground_d, 1.0};
   head_ = (head_ + 1) % kCapacity;
@@ -224,6 +224,60 @@ TerrainRise LineProfile::rise_between(const Eigen::Vector2d& below, const Eigen:
   rise.scans = static_cast<int>(w_total);
   rise.ok = std::isfinite(rise.sigma_m) && std::isfinite(rise.delta_d);
   return rise;
+}
+
+namespace {
+constexpr int kShadowSide = 3;  // lines on either side of a jump, averaged and checked steady
+}  // namespace
+
+const LineProfile::Line& LineProfile::recent_back(int k) const {
+  return recent_[static_cast<std::size_t>((recent_head_ - 1 - k + 2 * kRecent) % kRecent)];
+}
+
+void LineProfile::find_jump() {
+  constexpr double kJump_m = 0.5;      // the ground seen moves this much further than the lines' places
+  constexpr double kSteady_m = 0.3;    // while on either side it moves on with them
+  constexpr double kMinDrop_m = 0.15;  // and the far side lies this much lower
+  if (recent_size_ < 2 * kShadowSide) return;
+  // The jump between the lines kShadowSide and kShadowSide - 1 back: it has
+  // its lines on both sides now.
+  const auto step = [&](int k) {  // how much further line k - 1 back is seen than placed, from line k back
+    const Line& a = recent_back(k);
+    const Line& b = recent_back(k - 1);
+    return (b.seen_ne - a.seen_ne).norm() - (b.placed_ne - a.placed_ne).norm();
+  };
+  const int rim = kShadowSide;  // index back of the rim's line
+  if (step(rim) < kJump_m) return;
+  double near = 0.0, far = 0.0;
+  for (int k = 0; k < kShadowSide; ++k) {
+    near += recent_back(rim + k).ground_d / kShadowSide;
+    far += recent_back(rim - 1 - k).ground_d / kShadowSide;
+    if (k > 0 && (std::abs(step(rim + k)) > kSteady_m || std::abs(step(rim - k)) > kSteady_m)) return;
+  }
+  if (far - near < kMinDrop_m) return;  // a stray line, or a step up
+  jumps_[static_cast<std::size_t>(jump_head_)] =
+      Jump{recent_back(rim).seen_ne, recent_back(rim - 1).seen_ne, far, added_ - kShadowSide};
+  jump_head_ = (jump_head_ + 1) % kJumps;
+  jump_count_ = std::min(jump_count_ + 1, kJumps);
+}
+
+LineProfile::Shadow LineProfile::shadow_below(const Eigen::Vector2d& below) const {
+  constexpr double kAside_m = 2.0;  // below lies this close to the jump's track
+  Shadow shadow;
+  for (int k = 0; k < jump_count_; ++k) {  // the newest shadow first
+    const Jump& j = jumps_[static_cast<std::size_t>((jump_head_ - 1 - k + kJumps) % kJumps)];
+    if (added_ - j.line >= kCapacity) break;  // older than 20 s: the ground may have been seen since
+    const Eigen::Vector2d jump = j.beyond_ne - j.rim_ne;
+    const double length = jump.norm();
+    const Eigen::Vector2d u = jump / length, to_below = below - j.rim_ne;
+    const double along = to_below.dot(u);
+    if (along < 0.0 || along > length || (to_below - along * u).norm() > kAside_m) continue;
+    shadow.found = true;
+    shadow.far_ground_d = j.beyond_ground_d;
+    shadow.lines = kShadowSide;
+    return shadow;
+  }
+  return shadow;
 }
 
 }  // namespace slant

@@ -235,3 +235,30 @@ TEST_CASE("height filter: a measurement with an independent common error is weig
   CHECK(b.height_m == Approx(3.1).margin(0.01));
   CHECK(b.sigma_m == Approx(0.3 / std::sqrt(2.0)).margin(0.01));
 }
+
+TEST_CASE("line profile: a step down leaves a shadow; below it the ground beyond the rim") {
+  // A platform 0.5 m high ends at n = 14 m; its rim hides 2.35 m of the lower
+  // ground from rays 12 deg down. Lines 0.125 m apart, as at 5 m/s.
+  LineProfile lines;
+  const double lead = 3.0 / std::tan(12.0 * M_PI / 180.0);
+  double n = 0.0;
+  for (; n + lead < 14.0; n += 0.125) lines.add({n + lead, 0.0}, {n + lead, 0.0}, 2.5);
+  for (int k = 0; k < 40; ++k, n += 0.125) lines.add({n + lead + 2.35, 0.0}, {n + lead, 0.0}, 3.0);
+  const LineProfile::Shadow over_it = lines.shadow_below({15.0, 0.3});
+  REQUIRE(over_it.found);
+  CHECK(over_it.far_ground_d == Approx(3.0));
+  CHECK_FALSE(lines.shadow_below({13.0, 0.0}).found);  // on the platform
+  CHECK_FALSE(lines.shadow_below({17.0, 0.0}).found);  // beyond the shadow, seen ground
+  CHECK_FALSE(lines.shadow_below({15.0, 3.0}).found);  // off its track
+}
+
+TEST_CASE("line profile: one stray line is no shadow, nor is a step up") {
+  LineProfile stray, up;
+  for (int k = 0; k < 40; ++k) {
+    const double n = 0.125 * k;
+    stray.add({n + (k == 20 ? 1.0 : 0.0), 0.0}, {n, 0.0}, k == 20 ? 3.5 : 3.0);
+    up.add({n + (k >= 20 ? 1.0 : 0.0), 0.0}, {n, 0.0}, k >= 20 ? 2.5 : 3.0);  // the far side higher
+  }
+  CHECK_FALSE(stray.shadow_below({2.8, 0.0}).found);
+  CHECK_FALSE(up.shadow_below({2.8, 0.0}).found);
+}

@@ -6,6 +6,7 @@
 // measurement noise (attitude noise, mostly) averages out. A measurement far
 // outside the prediction is a glitch and is ignored — unless it persists,
 // which means the ground really changed (a step): then the filter resets.
+#include <cmath>
 #include <cstdint>
 
 namespace slant {
@@ -72,14 +73,21 @@ class HeightFilter {
   const FilteredHeight& update(std::int64_t t_ns, double vz_ned_mps, double ground_rate_ned_mps,
                                bool has_measurement, double z_m, double sigma_m, double common_sigma_m = 0.0,
                                double common_correlation = 1.0);
+  // The ground below may have changed by sigma_m without a measurement
+  // saying so (the aircraft left the ground it has seen): a common error
+  // the estimate carries from now on.
+  void widen(double sigma_m) { other_var_ += sigma_m * sigma_m; }
   const FilteredHeight& last() const { return out_; }
   void reset() { started_ = false; out_ = {}; }
 
  private:
   HeightFilterConfig config_;
   bool started_ = false;
-  double h_ = 0.0, p_ = 0.0;  // estimate, variance of its white part
-  double common_ = 0.0;        // standard deviation of its common part
+  // The estimate and its error: a white part (variance p_), alpha_ times the
+  // common error of the source measuring now (sigma common_), and the common
+  // errors of earlier sources or ground left behind (variance other_var_).
+  double h_ = 0.0, p_ = 0.0;
+  double alpha_ = 0.0, common_ = 0.0, other_var_ = 0.0;
   std::int64_t t_ns_ = 0;
   std::int64_t last_measurement_ns_ = 0;
   int glitches_ = 0;

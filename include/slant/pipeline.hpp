@@ -147,6 +147,7 @@ class Pipeline {
   // only as far as the terrain cells are the same.
   HeightSource last_height_source_ = HeightSource::kNone;
   Eigen::Vector2d last_height_ne_ = Eigen::Vector2d::Zero();
+  bool last_in_shadow_ = false;
   GroundSeparator ground_;
   BoxMerger boxes_;
   GateScorer gate_;

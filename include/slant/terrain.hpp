@@ -98,8 +98,8 @@ class TerrainGrid {
 // the slope of the rays themselves). So each line also carries a place free
 // of that error (the navigation's position and heading, a smoothed distance
 // ahead), and the fit uses it as an instrument for the line's place.
-// Lines placed where the last one was (a hover) merge into it, up to a
-// second's worth, so that a long hover keeps the approach's lines.
+// Lines placed where one of the last few was (a hover) merge into it, up to
+// a second's worth, so that a long hover keeps the approach's lines.
 // Fixed size, no heap.
 class LineProfile {
  public:
@@ -113,7 +113,18 @@ class LineProfile {
   // posterior uncertainty over the way and the ground's departure from a plane.
   TerrainRise rise_between(const Eigen::Vector2d& below_ne, const Eigen::Vector2d& ahead_ne, double line_sigma_m,
                            double slope_prior_sigma, double radius_m) const;
-  void clear() { head_ = size_ = 0; }
+  // A shadow below: two successive lines whose ground jumps far ahead while
+  // their places move on by little (the ground beyond a step down or a
+  // ditch's near rim hides from the tilted rays), and below lies between
+  // them. The ground there is hidden; the nearest seen ground lower than the
+  // rim is the far side's, the mean of the first lines beyond the jump.
+  struct Shadow {
+    bool found = false;
+    double far_ground_d = 0.0;
+    int lines = 0;  // averaged for far_ground_d
+  };
+  Shadow shadow_below(const Eigen::Vector2d& below_ne) const;
+  void clear() { head_ = size_ = jump_head_ = jump_count_ = recent_head_ = recent_size_ = 0; added_ = 0; }
 
  private:
   struct Line {
@@ -121,8 +132,24 @@ class LineProfile {
     double ground_d;
     double lines;  // merged into it (its error variance is the line's over this)
   };
+  struct Jump {  // a shadow found between two lines: from the rim to the ground beyond
+    Eigen::Vector2d rim_ne, beyond_ne;
+    double beyond_ground_d;
+    std::int64_t line;  // the line beyond, counted from the first (added_)
+  };
+  static constexpr int kJumps = 16;
+  // The last lines as they came (not merged), where jumps are looked for.
+  static constexpr int kRecent = 8;
+  const Line& recent_back(int k) const;  // k lines before the newest
+  void find_jump();
+  std::array<Line, kRecent> recent_{};
+  int recent_head_ = 0, recent_size_ = 0;
+
   std::array<Line, kCapacity> lines_{};
   int head_ = 0, size_ = 0;
+  std::int64_t added_ = 0;  // lines ever added
+  std::array<Jump, kJumps> jumps_{};
+  int jump_head_ = 0, jump_count_ = 0;
 };
 
 }  // namespace slant
