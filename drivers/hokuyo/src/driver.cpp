@@ -125,8 +125,14 @@ std::int64_t HokuyoDriver::next_deadline_ns() const {
   switch (state_) {
     case DriverState::kClosed: return reopen_at_ns_;
     case DriverState::kConnecting: return connect_deadline_ns_;
-    case DriverState::kStreaming: return last_scan_ns_ + cfg_.stall_timeout_ns;
-    default: return awaiting_ ? reply_deadline_ns_ : 0;
+    case DriverState::kStreaming:
+      return std::max(last_scan_ns_, last_frame_ns_) + cfg_.stall_timeout_ns;
+    default:
+      if (!awaiting_) return 0;
+      if (answer_damaged_ && retries_left_ > 0) {
+        return std::min(reply_deadline_ns_, last_rx_ns_ + cfg_.retry_quiet_ns);
+      }
+      return reply_deadline_ns_;
   }
 }
 
@@ -204,9 +210,34 @@ void HokuyoDriver::send(const char* command, DriverState next, std::int64_t now)
   tx_len_ += n + 1;
   state_ = next;
   awaiting_ = true;
+  retries_left_ = cfg_.command_retries;
+  answer_damaged_ = false;
+  last_answer_hash_ = 0;
   sent_at_ns_ = stamp_now();
   reply_deadline_ns_ = now + cfg_.reply_timeout_ns;
   flush_tx();
+}
+
+// The command in flight once more (its answer came damaged); the time-out
+// starts again.
+void HokuyoDriver::resend(std::int64_t now) {
+  if (tx_len_ + sent_len_ + 1 > tx_.size()) return;
+  std::memcpy(tx_.data() + tx_len_, sent_.data(), sent_len_);
+  tx_[tx_len_ + sent_len_] = '\n';
+  tx_len_ += sent_len_ + 1;
+  --retries_left_;
+  ++stats_.command_retries;
+  answer_damaged_ = false;
+  sent_at_ns_ = stamp_now();
+  reply_deadline_ns_ = now + cfg_.reply_timeout_ns;
+  flush_tx();
+}
+
+// Damage where the answer to the command in flight should be.
+void HokuyoDriver::answer_damaged() {
+  if (!awaiting_ || state_ == DriverState::kStreaming) return;
+  if (!answer_damaged_) ++stats_.replies_damaged;
+  answer_damaged_ = true;
 }
 
 bool HokuyoDriver::reply_matches(const ScipReplyInfo& info) const {
@@ -270,8 +301,10 @@ int HokuyoDriver::read_available(std::int64_t now, std::int64_t wait_ns) {
     const IoResult r = transport_->read(rx_.data(), rx_.size());
     if (r.status == IoStatus::kOk) {
       read_stamp_ns_ = stamp_now();
+      last_rx_ns_ = read_stamp_ns_;
       total += r.bytes;
       parser_.feed(rx_.data(), r.bytes);
+      if (parser_.lost()) answer_damaged();  // junk where an answer should be
       if (!awaiting_ || state_ == DriverState::kStreaming) waited = true;  // got what we wanted
       continue;
     }
@@ -294,16 +327,33 @@ int HokuyoDriver::read_available(std::int64_t now, std::int64_t wait_ns) {
 
 void HokuyoDriver::check_deadlines(std::int64_t now) {
   if (state_ == DriverState::kStreaming) {
-    if (now - last_scan_ns_ > cfg_.stall_timeout_ns) {
-      fault(DriverFault::kStreamStalled, now, "no scan for %lld ms; restarting the stream",
-            static_cast<long long>((now - last_scan_ns_) / 1'000'000));
+    // Damaged frames are frames: only silence (or framing lost) is a stall.
+    const std::int64_t life = std::max(last_scan_ns_, last_frame_ns_);
+    if (now - life > cfg_.stall_timeout_ns) {
+      if (now - last_scan_ns_ > now - life + 1'000'000) {
+        fault(DriverFault::kStreamStalled, now,
+              "no frame for %lld ms (last intact scan %lld ms ago); restarting the stream",
+              static_cast<long long>((now - life) / 1'000'000),
+              static_cast<long long>((now - last_scan_ns_) / 1'000'000));
+      } else {
+        fault(DriverFault::kStreamStalled, now, "no scan for %lld ms; restarting the stream",
+              static_cast<long long>((now - life) / 1'000'000));
+      }
       recover(now);
+      return;
     }
     if (now - reject_window_start_ns_ > 1'000'000'000) {
+      // The checksum fault is said once per noisy episode: again only after a
+      // second at or below the threshold.
+      if (rejects_in_window_ <= cfg_.rejected_per_second_fault) reject_fault_reported_ = false;
       reject_window_start_ns_ = now;
       rejects_in_window_ = 0;
-      reject_fault_reported_ = false;
     }
+    return;
+  }
+  if (awaiting_ && answer_damaged_ && retries_left_ > 0 && now <= reply_deadline_ns_ &&
+      now - last_rx_ns_ >= cfg_.retry_quiet_ns) {
+    resend(now);
     return;
   }
   if (awaiting_ && now > reply_deadline_ns_) {
@@ -334,6 +384,12 @@ void HokuyoDriver::recover(std::int64_t now) {
 void HokuyoDriver::on_reply(const ScipReplyInfo& info, const ScipReplyLines& lines) {
   const std::int64_t now = read_stamp_ns_;
   const bool mine = reply_matches(info);
+  if (!mine && awaiting_ && state_ != DriverState::kStreaming && !is_streaming_command(info.command)) {
+    // A garbled echo: of no command we know, or of ours with other characters.
+    ScipReplyInfo sent;
+    parse_command_line(std::string_view(sent_.data(), sent_len_), sent);
+    if (info.command == ScipCommand::kUnknown || info.command == sent.command) answer_damaged();
+  }
   if (!mine) {
     // A streaming error status arrives with the MD echo while streaming.
     if (state_ == DriverState::kStreaming && is_streaming_command(info.command) && !info.ok() &&
@@ -345,6 +401,25 @@ void HokuyoDriver::on_reply(const ScipReplyInfo& info, const ScipReplyLines& lin
       recover(now);
     }
     return;
+  }
+  if (state_ == DriverState::kQueryVersion || state_ == DriverState::kQueryParameters ||
+      state_ == DriverState::kQueryState) {
+    // An info line with a wrong sum: damage, or the firmware's habit. Asked
+    // again; the same answer twice is the firmware's and is taken.
+    std::uint32_t hash = 2166136261u;
+    bool bad_sum = false;
+    for (int i = 0; i < lines.size(); ++i) {
+      if (!lines[i].sum_ok) bad_sum = true;
+      for (const char c : lines[i].payload) hash = (hash ^ static_cast<unsigned char>(c)) * 16777619u;
+    }
+    if (bad_sum && retries_left_ > 0 && hash != last_answer_hash_) {
+      ++stats_.replies_damaged;
+      last_answer_hash_ = hash;
+      const std::uint32_t keep = hash;
+      resend(now);
+      last_answer_hash_ = keep;
+      return;
+    }
   }
   awaiting_ = false;
   switch (state_) {
@@ -453,23 +528,7 @@ void HokuyoDriver::on_reply(const ScipReplyInfo& info, const ScipReplyLines& lin
       return;
     case DriverState::kStartStream:
       if (info.status_is("00")) {
-        state_ = DriverState::kStreaming;
-        last_scan_ns_ = now;
-        streaming_since_ns_ = now;
-        reject_window_start_ns_ = now;
-        rejects_in_window_ = 0;
-        const std::int64_t sweep_ns =
-            static_cast<std::int64_t>(last_step_ + 1) * params_.step_period_ns();
-        scan_clock_.start(has_sync_, sync_offset_ns_, sync_sensor_ms_,
-                          sweep_ns + cfg_.transfer_delay_ns);
-        backoff_ns_ = cfg_.reopen_backoff_min_ns;
-        DriverEvent e;
-        e.kind = DriverEvent::Kind::kStreaming;
-        e.state = state_;
-        e.t_ns = now;
-        std::snprintf(e.text, sizeof e.text, "%s: streaming %.*s", transport_->name().c_str(),
-                      static_cast<int>(request_len_), request_.data());
-        listener_.on_event(e);
+        begin_streaming(now);
       } else {
         fault(DriverFault::kErrorStatus, now, "%.*s answered status %.*s; restarting",
               static_cast<int>(request_len_), request_.data(),
@@ -483,8 +542,30 @@ void HokuyoDriver::on_reply(const ScipReplyInfo& info, const ScipReplyLines& lin
   }
 }
 
+void HokuyoDriver::begin_streaming(std::int64_t now) {
+  awaiting_ = false;
+  state_ = DriverState::kStreaming;
+  last_scan_ns_ = now;
+  last_frame_ns_ = now;
+  streaming_since_ns_ = now;
+  reject_window_start_ns_ = now;
+  rejects_in_window_ = 0;
+  const std::int64_t sweep_ns = static_cast<std::int64_t>(last_step_ + 1) * params_.step_period_ns();
+  scan_clock_.start(has_sync_, sync_offset_ns_, sync_sensor_ms_, sweep_ns + cfg_.transfer_delay_ns);
+  backoff_ns_ = cfg_.reopen_backoff_min_ns;
+  DriverEvent e;
+  e.kind = DriverEvent::Kind::kStreaming;
+  e.state = state_;
+  e.t_ns = now;
+  std::snprintf(e.text, sizeof e.text, "%s: streaming %.*s", transport_->name().c_str(),
+                static_cast<int>(request_len_), request_.data());
+  listener_.on_event(e);
+}
+
 void HokuyoDriver::after_state_query(std::int64_t now) {
   has_sync_ = false;
+  // A new epoch of sensor time (it may have rebooted): the TM readings anchor it.
+  unwrapper_.reset();
   if (cfg_.sync_clock) {
     send("TM0", DriverState::kSyncEnter, now);
   } else {
@@ -502,8 +583,14 @@ void HokuyoDriver::start_stream(std::int64_t now) {
 }
 
 void HokuyoDriver::on_scan(const Scan& scan, const ScipReplyInfo& info) {
-  if (state_ != DriverState::kStreaming ||
-      info.echo.substr(0, 13) != std::string_view(request_.data(), request_len_).substr(0, 13)) {
+  const bool ours =
+      info.echo.substr(0, 13) == std::string_view(request_.data(), request_len_).substr(0, 13);
+  if (ours && state_ == DriverState::kStartStream && awaiting_) {
+    // A scan of the stream asked for: it runs, its 00 answer was lost.
+    answer_damaged();
+    begin_streaming(read_stamp_ns_);
+  }
+  if (state_ != DriverState::kStreaming || !ours) {
     ++stats_.scans_ignored;  // leftovers of an earlier stream
     return;
   }
@@ -515,6 +602,7 @@ void HokuyoDriver::on_scan(const Scan& scan, const ScipReplyInfo& info) {
   out_.t_step0_ns = scan_clock_.event_time_ns(sensor_ms) +
                     (cfg_.timestamp_at_rear ? kStepsRearToStep0 * step_ns : 0);
   last_scan_ns_ = read_stamp_ns_;
+  last_frame_ns_ = read_stamp_ns_;
   if (read_stamp_ns_ - streaming_since_ns_ > 2'000'000'000) recovery_level_ = 0;
   stats_.clock_offset_ns = scan_clock_.offset_ns(sensor_ms);
   stats_.drift_ppm = scan_clock_.drift_ppm();
@@ -523,8 +611,25 @@ void HokuyoDriver::on_scan(const Scan& scan, const ScipReplyInfo& info) {
 }
 
 void HokuyoDriver::on_error(const ScipError& error) {
+  if (state_ != DriverState::kStreaming) {
+    // While a command waits: damaged replies and junk are its answer, damaged.
+    // Damaged scans are leftovers of an earlier stream, except when the stream
+    // was just asked for: then they are its first frames.
+    const bool scan = is_scan_command(error.command);
+    if (error.reason == ScipErrorReason::kInfoSum) return;
+    if (!error.rejected || !scan || state_ == DriverState::kStartStream) answer_damaged();
+    return;
+  }
+  if (error.reason == ScipErrorReason::kJunkSkipped) {
+    // Bytes that framed nothing: an echo lost to damage. A sign of life, but
+    // not a frame boundary.
+    ++stats_.scans_damaged;
+    return;
+  }
   if (!error.rejected || !is_scan_command(error.command)) return;
-  if (state_ != DriverState::kStreaming) return;
+  // A damaged frame of the stream: never delivered, but the stream lives.
+  ++stats_.scans_damaged;
+  last_frame_ns_ = read_stamp_ns_;
   ++rejects_in_window_;
   if (rejects_in_window_ > cfg_.rejected_per_second_fault && !reject_fault_reported_) {
     reject_fault_reported_ = true;

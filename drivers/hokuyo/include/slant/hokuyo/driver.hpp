@@ -5,6 +5,14 @@
 // clock sync, BM, MD or ME), stamps every scan with host time, names every fault
 // and recovers (QT, RS, reopen with backoff). No allocation per scan.
 //
+// Noise is not a stall: a damaged MD/ME frame is still a frame of the stream, so
+// streaming goes on (the frame counted, never delivered) as long as frames keep
+// coming; the stream is restarted only when no frame boundary at all was seen
+// for stall_timeout (a silent link, or framing lost). A command whose answer
+// arrives damaged (a rejected reply, a garbled echo, junk where the answer should
+// be, an info reply with a bad sum) is sent again, up to command_retries times,
+// before its time-out counts.
+//
 // Timing: scans are stamped when their bytes are read. For the clock tracking to
 // be exact, call poll() as soon as fd() is readable (or often, e.g. from a thread
 // waiting on fd()); a caller that only polls at 40 Hz adds up to one period of
@@ -46,8 +54,9 @@ enum class DriverFault : std::uint8_t {
   kOpenFailed,      // device missing, busy or refused
   kTimeout,         // no answer to a command
   kChecksumErrors,  // scans rejected by the parser (bad sums, lengths) at a high rate
+                    // (said once per noisy episode; streaming goes on)
   kErrorStatus,     // the sensor answered an error status (code in the event)
-  kStreamStalled,   // streaming, but no scan for stall_timeout
+  kStreamStalled,   // streaming, but no frame (intact or damaged) for stall_timeout
   kUnplugged,       // tty hung up / EIO
   kTcpReset,        // TCP peer closed or reset
   kBadParameters,   // PP unreadable or a requested step range outside it
@@ -93,7 +102,14 @@ struct DriverConfig {
   bool timestamp_at_rear = false;
   std::int64_t transfer_delay_ns = 1'000'000;  // assumed last step -> host, without sync
   std::int64_t reply_timeout_ns = 1'000'000'000;
+  // Streaming: restart when no frame boundary (an intact or a damaged scan) was
+  // recognised for this long.
   std::int64_t stall_timeout_ns = 300'000'000;
+  // A command whose answer came damaged is sent again, at most this many times,
+  // once the link has been quiet for retry_quiet_ns (the rest of the damaged
+  // answer is not cut into).
+  int command_retries = 4;
+  std::int64_t retry_quiet_ns = 10'000'000;
   std::int64_t reopen_backoff_min_ns = 50'000'000;
   std::int64_t reopen_backoff_max_ns = 400'000'000;
   // poll() waits for input at most this long (0: never), except during the TM1
@@ -113,6 +129,9 @@ struct DriverStats {
   std::uint64_t scans_ignored = 0;  // old stream or another request's scans
   std::uint64_t opens = 0;
   std::uint64_t restarts = 0;       // recovery sequences started
+  std::uint64_t scans_damaged = 0;   // frames of our stream rejected or skipped (never delivered)
+  std::uint64_t replies_damaged = 0; // answers to our commands that came damaged
+  std::uint64_t command_retries = 0; // commands sent again after a damaged answer
   std::array<std::uint64_t, kDriverFaultCount> faults{};
   std::int64_t clock_offset_ns = 0;  // host - sensor at the last scan
   double drift_ppm = 0.0;
@@ -163,6 +182,9 @@ class HokuyoDriver : private ScipListener {
   int read_available(std::int64_t now, std::int64_t wait_ns);
   void flush_tx();
   void send(const char* command, DriverState next, std::int64_t now);
+  void resend(std::int64_t now);
+  void answer_damaged();
+  void begin_streaming(std::int64_t now);
   void fault(DriverFault f, std::int64_t now, const char* fmt, ...)
       __attribute__((format(printf, 4, 5)));
   void note(std::int64_t now, const char* fmt, ...) __attribute__((format(printf, 3, 4)));
@@ -200,6 +222,10 @@ class HokuyoDriver : private ScipListener {
   std::int64_t reply_deadline_ns_ = 0;
   bool awaiting_ = false;
   int recovery_level_ = 0;
+  int retries_left_ = 0;
+  bool answer_damaged_ = false;     // damage seen since the command went out
+  std::uint32_t last_answer_hash_ = 0;  // info reply with bad sums, before a retry
+  std::int64_t last_rx_ns_ = 0;     // when bytes last arrived
 
   // Sensor.
   SensorParameters params_;
@@ -219,6 +245,7 @@ class HokuyoDriver : private ScipListener {
   std::int64_t last_tm_ms_ = 0;
   ScanClock scan_clock_;
   std::int64_t last_scan_ns_ = 0;
+  std::int64_t last_frame_ns_ = 0;  // last frame of the stream, intact or damaged
   std::int64_t streaming_since_ns_ = 0;
 
   // Rejection rate.

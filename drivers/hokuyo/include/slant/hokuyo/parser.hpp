@@ -50,6 +50,8 @@ class ScipParser {
   std::uint64_t offset() const { return offset_; }
   // True between replies (no partial reply buffered).
   bool idle() const { return state_ == State::kIdle && line_len_ == 0; }
+  // True while skipping junk, out of step with the stream (no echo found yet).
+  bool lost() const { return state_ == State::kLost; }
 
  private:
   enum class State : std::uint8_t {
