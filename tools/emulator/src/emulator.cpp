@@ -17,6 +17,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <deque>
 #include <random>
 #include <stdexcept>
 
@@ -181,6 +182,14 @@ class TcpLink {
       listen_ = -1;
     }
   }
+  // The connection reset: an RST instead of a FIN.
+  bool reset_client() {
+    if (client_ < 0) return false;
+    const linger l{1, 0};
+    ::setsockopt(client_, SOL_SOCKET, SO_LINGER, &l, sizeof l);
+    drop_client();
+    return true;
+  }
   void drop_client() {
     if (client_ >= 0) {
       ::close(client_);
@@ -261,6 +270,18 @@ struct Emulator::Impl {
   bool unplugged = false;
   std::int64_t replug_at_ns = 0;  // model time
   std::int64_t hang_until_ns = 0;
+  bool rebooting = false;
+  std::int64_t reboot_done_ns = 0;  // model time
+  std::int64_t burst_until_ns = 0;
+  std::int64_t now_t = 0;           // model time of the current loop turn
+
+  // Where each queued scan lies in the output stream, until it is settled.
+  struct Span {
+    std::uint64_t begin, end;
+    bool damaged;
+  };
+  std::deque<Span> spans;
+  std::uint64_t written_to = 0;  // stream position up to which bytes went out
 
   mutable std::mutex mu;
   std::array<ScanTruth, kTruthRing> truth{};
@@ -275,8 +296,13 @@ struct Emulator::Impl {
     if (truth_file) std::fclose(truth_file);
   }
 
+  // With the model time and the host's CLOCK_MONOTONIC, for tools that time
+  // the host's reaction.
   void log(const char* what) const {
-    if (cfg.verbose) std::fprintf(stderr, "slant-emulator: %s\n", what);
+    if (cfg.verbose) {
+      std::fprintf(stderr, "slant-emulator: %s (t %.3f s, host %.6f s)\n", what,
+                   static_cast<double>(now_t) * 1e-9, static_cast<double>(now_ns()) * 1e-9);
+    }
   }
   void link_event(LinkEvent::Kind k) {
     std::lock_guard<std::mutex> lock(mu);
@@ -365,7 +391,33 @@ struct Emulator::Impl {
           log("hanging");
           break;
         case FaultEvent::Kind::kStatus: model->fail_stream(e.status); log("error status"); break;
+        case FaultEvent::Kind::kReboot:
+          rebooting = true;
+          reboot_done_ns = t + static_cast<std::int64_t>(e.duration_s * 1e9);
+          hang_until_ns = std::max(hang_until_ns, reboot_done_ns);
+          log("rebooting");
+          break;
+        case FaultEvent::Kind::kBurst:
+          burst_until_ns = t + static_cast<std::int64_t>(e.duration_s * 1e9);
+          log("error burst");
+          break;
+        case FaultEvent::Kind::kReset:
+          if (tcp) {
+            if (tcp->reset_client()) {
+              model->host_gone();
+              link_event(LinkEvent::Kind::kClientGone);
+              log("connection reset");
+            }
+          } else {
+            do_unplug(t, 0.0);
+          }
+          break;
       }
+    }
+    if (rebooting && t >= reboot_done_ns) {
+      rebooting = false;
+      model->power_cycle(t);
+      log("rebooted");
     }
     if (unplugged && t >= replug_at_ns) do_replug(t);
   }
@@ -399,32 +451,76 @@ struct Emulator::Impl {
     }
   }
 
+  // Scans wholly taken out of the queue are settled: offered intact, offered
+  // damaged (a byte changed, or cut short), or never sent.
+  void settle_spans() {
+    const std::uint64_t gone = model->output().consumed_total();
+    std::lock_guard<std::mutex> lock(mu);
+    while (!spans.empty() && spans.front().end <= gone) {
+      const Span& s = spans.front();
+      if (s.end <= written_to) {
+        ++(s.damaged ? stats.scans_offered_damaged : stats.scans_offered_intact);
+      } else if (s.begin < written_to) {
+        ++stats.scans_offered_damaged;
+      } else {
+        ++stats.scans_not_sent;
+      }
+      spans.pop_front();
+    }
+  }
+
+  void mark_damaged(std::uint64_t pos) {
+    for (Span& s : spans) {
+      if (pos >= s.begin && pos < s.end) {
+        s.damaged = true;
+        return;
+      }
+    }
+  }
+
   void flush_output() {
     OutputQueue& q = model->output();
-    if (unplugged) {
-      q.clear();
-      return;
-    }
+    if (unplugged) q.clear();
+    settle_spans();
+    if (unplugged) return;
+    const double rate = cfg.faults.corrupt_rate + (now_t < burst_until_ns ? cfg.faults.burst_rate : 0.0);
     char buf[8192];
+    std::array<std::uint32_t, 256> hits{};
     for (int round = 0; round < 64 && q.size() > 0; ++round) {
       const std::size_t n = std::min(q.size(), sizeof buf);
       std::memcpy(buf, q.data(), n);
+      std::size_t n_hits = 0;
       std::uint64_t corrupted = 0;
-      if (cfg.faults.corrupt_rate > 0.0) {
+      if (rate > 0.0) {
         std::uniform_real_distribution<double> u(0.0, 1.0);
         std::uniform_int_distribution<int> byte(1, 255);
         for (std::size_t i = 0; i < n; ++i) {
-          if (u(rng) < cfg.faults.corrupt_rate) {
+          if (u(rng) < rate) {
             buf[i] = static_cast<char>(static_cast<unsigned char>(buf[i]) ^ byte(rng));
             ++corrupted;
+            if (n_hits < hits.size()) hits[n_hits++] = static_cast<std::uint32_t>(i);
           }
         }
       }
+      const std::uint64_t pos0 = q.consumed_total();
       const std::size_t w = pty ? pty->write(buf, n) : tcp->write(buf, n);
+      for (std::size_t k = 0; k < n_hits; ++k) {
+        if (hits[k] < w) mark_damaged(pos0 + hits[k]);
+      }
+      if (n_hits == hits.size()) {
+        // More damage than listed: every scan this chunk touched counts as damaged.
+        for (Span& s : spans) {
+          if (s.begin < pos0 + w && s.end > pos0) s.damaged = true;
+        }
+      }
       q.consume(w);
-      std::lock_guard<std::mutex> lock(mu);
-      stats.bytes_sent += w;
-      stats.bytes_corrupted += corrupted;  // counted as attempted
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        written_to = pos0 + w;
+        stats.bytes_sent += w;
+        stats.bytes_corrupted += corrupted;  // counted as attempted
+      }
+      settle_spans();
       if (w < n) break;
     }
   }
@@ -548,6 +644,7 @@ void Emulator::run(const std::atomic<bool>& stop, double duration_s) {
   while (!stop.load(std::memory_order_relaxed)) {
     const std::int64_t t = now_ns() - m.host_start_ns;
     if (limit_ns > 0 && t >= limit_ns) break;
+    m.now_t = t;
     m.faults_due(t);
     if (!m.unplugged) m.service_input(t);
     const bool hung = t < m.hang_until_ns;
@@ -555,10 +652,13 @@ void Emulator::run(const std::atomic<bool>& stop, double duration_s) {
     while (m.have_event && m.event_time() <= t) {
       if (m.kind == sim::Simulator::Event::kScan) {
         SentScan s;
+        const std::uint64_t before = m.model->output().committed_total();
         if (!m.unplugged && !hung &&
             m.model->sweep(m.loop_offset_ns + m.scan.t_step0_ns, m.scan.range_mm.data(), &s,
                            m.cfg.scenario.sensor.detection_threshold > 0.0 ? m.scan.intensity.data() : nullptr)) {
           m.record(s);
+          const std::uint64_t after = m.model->output().committed_total();
+          if (after > before) m.spans.push_back({before, after, false});
         } else {
           std::lock_guard<std::mutex> lock(m.mu);
           m.stats.scans_dropped = m.model->scans_dropped();
@@ -579,6 +679,7 @@ void Emulator::run(const std::atomic<bool>& stop, double duration_s) {
       wake = std::min(wake, static_cast<std::int64_t>(m.cfg.faults.events[m.next_fault].at_s * 1e9));
     }
     if (m.unplugged) wake = std::min(wake, m.replug_at_ns);
+    if (m.rebooting) wake = std::min(wake, m.reboot_done_ns);
     if (m.cfg.reply_latency_ns > 0) wake = std::min(wake, t + m.cfg.reply_latency_ns / 4 + 1);
     wake = std::min(wake, t + 20'000'000);
     std::array<pollfd, 2> fds{};

@@ -50,7 +50,8 @@ FaultPlan parse_faults(const std::string& spec) {
     if (at == std::string::npos) {
       throw std::invalid_argument("--faults: '" + item +
                                   "': expected unplug@T[:D], stall@T, hang@T[:D], "
-                                  "status@T[:CC], corrupt=RATE, seed=N or tm-mode");
+                                  "status@T[:CC], reboot@T[:D], burst@T[:D], reset@T, "
+                                  "corrupt=RATE, seed=N or tm-mode");
     }
     const std::string name = item.substr(0, at);
     std::string when = item.substr(at + 1), extra;
@@ -67,6 +68,15 @@ FaultPlan parse_faults(const std::string& spec) {
     } else if (name == "hang") {
       e.kind = FaultEvent::Kind::kHang;
       e.duration_s = extra.empty() ? 2.0 : number(extra, item);
+    } else if (name == "reboot") {
+      e.kind = FaultEvent::Kind::kReboot;
+      e.duration_s = extra.empty() ? 1.0 : number(extra, item);
+    } else if (name == "burst") {
+      e.kind = FaultEvent::Kind::kBurst;
+      e.duration_s = extra.empty() ? 0.1 : number(extra, item);
+    } else if (name == "reset") {
+      e.kind = FaultEvent::Kind::kReset;
+      if (!extra.empty()) throw std::invalid_argument("--faults: '" + item + "': reset takes no duration");
     } else if (name == "stall") {
       e.kind = FaultEvent::Kind::kStall;
       if (!extra.empty()) throw std::invalid_argument("--faults: '" + item + "': stall takes no duration");

@@ -36,7 +36,8 @@ int main(int argc, char** argv) {
                  "the scenario's flight (a closed loop, e.g. with ArduPilot SITL)");
   app.add_option("--faults", faults,
                  "Comma-separated faults: unplug@T[:D], stall@T, hang@T[:D], status@T[:CC], "
-                 "corrupt=RATE, seed=N, tm-mode (T, D in seconds)");
+                 "reboot@T[:D], burst@T[:D], reset@T, corrupt=RATE, seed=N, tm-mode "
+                 "(T, D in seconds)");
   auto* drift_opt =
       app.add_option("--drift-ppm", drift_ppm, "Sensor clock rate error (overrides the scenario)");
   app.add_option("--reply-latency-ms", latency_ms,
@@ -100,6 +101,11 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(s.scans_dropped),
                 static_cast<unsigned long long>(s.bytes_sent),
                 static_cast<unsigned long long>(s.bytes_corrupted));
+    std::printf("slant-emulator: scans offered: %llu intact, %llu damaged; %llu queued but not "
+                "sent\n",
+                static_cast<unsigned long long>(s.scans_offered_intact),
+                static_cast<unsigned long long>(s.scans_offered_damaged),
+                static_cast<unsigned long long>(s.scans_not_sent));
   } catch (const std::exception& e) {
     std::fprintf(stderr, "slant-emulator: %s\n", e.what());
     return 1;

@@ -26,6 +26,7 @@ char* OutputQueue::reserve(std::size_t n) {
 }
 
 void OutputQueue::consume(std::size_t n) {
+  consumed_ += std::min(n, size());
   begin_ += std::min(n, size());
   if (begin_ == end_) begin_ = end_ = 0;
 }

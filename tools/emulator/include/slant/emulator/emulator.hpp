@@ -55,6 +55,12 @@ struct LinkEvent {
 struct EmulatorStats {
   std::uint64_t scans_sent = 0;
   std::uint64_t scans_dropped = 0;  // the host did not read fast enough
+  // Scans whose last byte went out: every byte as the model made it, or some
+  // damaged (corrupt=, burst@, or cut short by a fault); scans queued but never
+  // sent (unplugged, hung, rebooted first).
+  std::uint64_t scans_offered_intact = 0;
+  std::uint64_t scans_offered_damaged = 0;
+  std::uint64_t scans_not_sent = 0;
   std::uint64_t bytes_sent = 0;
   std::uint64_t bytes_corrupted = 0;
   std::uint64_t nav_messages = 0;

@@ -22,16 +22,27 @@ class OutputQueue {
   bool has_room(std::size_t n) const { return kCapacity - size() >= n; }
   // Pointer where n bytes may be written; commit(n) after writing.
   char* reserve(std::size_t n);
-  void commit(std::size_t n) { end_ += n; }
+  void commit(std::size_t n) {
+    end_ += n;
+    committed_ += n;
+  }
   const char* data() const { return buf_.data() + begin_; }
   std::size_t size() const { return end_ - begin_; }
   void consume(std::size_t n);
-  void clear() { begin_ = end_ = 0; }
+  void clear() {
+    consumed_ += size();
+    begin_ = end_ = 0;
+  }
+  // Stream positions: bytes ever queued, and ever taken out (sent or cleared).
+  std::uint64_t committed_total() const { return committed_; }
+  std::uint64_t consumed_total() const { return consumed_; }
 
  private:
   std::array<char, kCapacity> buf_{};
   std::size_t begin_ = 0;
   std::size_t end_ = 0;
+  std::uint64_t committed_ = 0;
+  std::uint64_t consumed_ = 0;
 };
 
 struct ModelConfig {
