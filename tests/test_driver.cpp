@@ -304,6 +304,92 @@ TEST_CASE("driver: corrupted bytes - zero corrupted scans accepted, rejections c
         static_cast<long>(pc.scans_rejected) - 2);
 }
 
+TEST_CASE("driver: sustained noise (byte error rate 1e-3) - streaming goes on, no restart") {
+  // At 1e-3 about 3.5 % of the 3.3 kB scans arrive intact: every other frame is
+  // damaged, which is noise, not a stall.
+  PtyRig rig("corrupt=1e-3,seed=11");
+  RunningEmulator& emu = rig.emu;
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
+  drive(d, 8.0);
+  const Match m = compare(rec, *emu);
+  const EmulatorStats es = emu->stats();
+  const DriverStats& ds = d.stats();
+  INFO("intact offered " << es.scans_offered_intact << ", damaged offered "
+                         << es.scans_offered_damaged << ", delivered " << rec.scans.size()
+                         << ", damaged counted " << ds.scans_damaged << ", restarts " << ds.restarts
+                         << ", retries " << ds.command_retries);
+  CHECK(d.streaming());
+  CHECK(rec.streaming_events() == 1);
+  CHECK(ds.restarts == 0);
+  CHECK(rec.faults(DriverFault::kStreamStalled) == 0);
+  CHECK(rec.faults(DriverFault::kTimeout) == 0);
+  CHECK(m.wrong == 0);  // never a damaged scan
+  CHECK(m.unmatched == 0);
+  CHECK(es.scans_offered_damaged > 100);
+  CHECK(ds.scans_damaged >= es.scans_offered_damaged * 9 / 10);
+  // Every intact scan offered once streaming was used (the last may still be in flight).
+  CHECK(static_cast<long>(rec.scans.size()) >= static_cast<long>(es.scans_offered_intact) - 2);
+  CHECK(rec.faults(DriverFault::kChecksumErrors) == 1);  // said once, not every second
+}
+
+TEST_CASE("driver: silence on a noisy link is still a stall, detected within the stall timeout") {
+  const std::int64_t t0 = monotonic_ns();
+  PtyRig rig("corrupt=3e-4,seed=5,stall@2.5");
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
+  drive(d, 4.5);
+  const auto stalled = std::find_if(rec.events.begin(), rec.events.end(), [](const DriverEvent& e) {
+    return e.fault == DriverFault::kStreamStalled;
+  });
+  REQUIRE(stalled != rec.events.end());
+  // The emulator's clock starts after t0: the delay is at least what is printed.
+  const double after_ms = static_cast<double>(stalled->t_ns - (t0 + 2'500'000'000)) * 1e-6;
+  INFO("stall named " << after_ms << " ms after the stream stopped (timeout 300 ms): " << stalled->text);
+  CHECK(after_ms >= 250.0);
+  CHECK(after_ms <= 700.0);
+  CHECK(rec.faults(DriverFault::kStreamStalled) == 1);
+  CHECK(rec.streaming_events() == 2);
+  CHECK(rec.first_scan_after(stalled->t_ns) > 0);
+  CHECK(d.streaming());
+}
+
+TEST_CASE("driver: a damaged answer to a command is asked again, no time-out") {
+  // Bursts over the start-up sequence: the answers to QT, VV, PP, II, TM, BM
+  // and MD come damaged now and then.
+  PtyRig rig("corrupt=3e-3,seed=2");
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
+  drive(d, 3.0);
+  const DriverStats& ds = d.stats();
+  INFO("replies damaged " << ds.replies_damaged << ", retries " << ds.command_retries
+                          << ", restarts " << ds.restarts);
+  CHECK(ds.replies_damaged >= 1);
+  CHECK(ds.command_retries >= 1);
+  CHECK(rec.faults(DriverFault::kTimeout) == 0);
+  CHECK(ds.restarts == 0);
+  CHECK(d.streaming());
+  CHECK(rec.streaming_events() == 1);
+  CHECK(d.parameters().amax == 1080);  // PP read right despite the noise
+}
+
+TEST_CASE("driver: a sensor that reboots mid-stream - streaming again within 2 s of its return") {
+  PtyRig rig("reboot@1.5:1.0");
+  Recorder& rec = rig.rec;
+  HokuyoDriver& d = rig.driver;
+  const std::int64_t t0 = monotonic_ns();
+  drive(d, 5.0);
+  REQUIRE(rec.faults(DriverFault::kStreamStalled) == 1);
+  // The sensor is back 2.5 s after the emulator started (which is after t0).
+  const std::int64_t back = rec.first_scan_after(t0 + 2'500'000'000);
+  REQUIRE(back > 0);
+  INFO("first scan " << (back - t0 - 2'500'000'000) / 1'000'000 << " ms after the sensor was back");
+  CHECK(back - (t0 + 2'500'000'000) < 2'000'000'000);
+  CHECK(rec.streaming_events() == 2);
+  CHECK(d.streaming());
+  CHECK(compare(rec, *rig.emu).wrong == 0);
+}
+
 TEST_CASE("driver: a sensor left in time-adjust mode is brought back (QT 0E -> TM2)") {
   PtyRig rig("tm-mode");
   Recorder& rec = rig.rec;
