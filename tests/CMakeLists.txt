@@ -152,7 +152,7 @@ endif()
 if(CMAKE_CXX_FLAGS MATCHES "-fsanitize=")
   list(APPEND SLANTD_TEST_ENVIRONMENT "SLANT_SANITIZED=1")
 endif()
-foreach(mode height-gate tilt nav-loss bad-input unplug slow-disk links deadlines)
+foreach(mode height-gate tilt nav-loss bad-input unplug slow-disk links deadlines noisy)
   add_test(NAME slantd_${mode}
            COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/slantd_peer.py ${mode}
                    $<TARGET_FILE_DIR:slantd> ${SLANT_MAVLINK_PYTHON_DIR}

@@ -27,6 +27,9 @@ MODE:
                then mavlink1 = true: MAVLink 1 frames where MAVLink 1 can carry them.
   deadlines    slantd --sim for 20 s: the loop keeps its schedule (deadlines missed,
                cycle CPU time, no page faults once warm).
+  noisy        slantd --sim --sim-faults corrupt=1e-3: no scanner restart, the damaged
+               frames counted, STATUSTEXT "link noisy: N % of scans damaged" at most
+               every 10 s, and the status line says so.
 BIN_DIR holds slantd and slant-emulator, DIALECT_DIR the generated slant_dialect.py.
 Exit 0 = every check held.
 """
@@ -704,6 +707,30 @@ def mode_unplug(args, dialect):
     deadline_checks(summary_numbers(text), "through the fault")
 
 
+def mode_noisy(args, dialect):
+    # A byte error rate of 1e-3: about 96 % of the 3.3 kB scans arrive damaged.
+    slantd, out, _ = start_sim(args, dialect, ["--sim-faults", "corrupt=1e-3,seed=4"], 12)
+    slantd.wait_for(r"summary:", 25)
+    rc = slantd.stop()
+    out.close()
+    check(rc == 0, f"slantd exits 0 (got {rc})")
+    text = slantd.text()
+    m = re.search(r"scanner restarts (\d+)", text)
+    check(m is not None and int(m[1]) == 0, f"no scanner restart on a noisy link ({m and m[0]})")
+    m = re.search(r"scanner link: (\d+) damaged frames", text)
+    check(m is not None and int(m[1]) >= 200, f"damaged frames counted ({m and m[0]})")
+    texts = [m.text for _, m in out.of("STATUSTEXT")]
+    noisy = [t for t in texts if "link noisy" in t]
+    check(1 <= len(noisy) <= 2, f"STATUSTEXT says the link is noisy, at most every 10 s: {noisy}")
+    pct = [int(m[1]) for t in noisy if (m := re.search(r"link noisy: (\d+) % of scans damaged", t))]
+    check(len(pct) == len(noisy) and all(80 <= p <= 100 for p in pct),
+          f"the share damaged as a percentage near the 96 % expected: {noisy}")
+    check(not any("checksum" in t for t in texts), f"no STATUSTEXT per checksum fault: {texts}")
+    check(sum("scanner streaming" in t for t in texts) == 1, "streaming once, never restarted")
+    check(re.search(r"\| link noisy: \d+ % of scans damaged \|", text) is not None,
+          "the status line says the link is noisy")
+
+
 def mode_deadlines(args, dialect):
     slantd, out, _ = start_sim(args, dialect, ["--quiet"], 20)
     slantd.wait_for(r"summary:", 40)
@@ -865,7 +892,7 @@ def main():
         dialect = Dialect(dialect_dir)
         modes = {"height-gate": mode_height_gate, "nav-loss": mode_nav_loss, "tilt": mode_tilt,
                  "bad-input": mode_bad_input, "unplug": mode_unplug, "deadlines": mode_deadlines,
-                 "slow-disk": mode_slow_disk, "links": mode_links}
+                 "slow-disk": mode_slow_disk, "links": mode_links, "noisy": mode_noisy}
         if mode not in modes:
             print(__doc__)
             return 2

@@ -27,6 +27,7 @@ constexpr int kBoxesPerOutput = 32;       // nearest boxes sent per box output
 constexpr double kBoxOutputHz = 5.0;
 constexpr std::uint8_t kSeverityError = 3;
 constexpr std::uint8_t kSeverityWarning = 4;
+constexpr std::int64_t kNoiseRepeatNs = 10'000'000'000;  // "link noisy" at most this often
 constexpr std::uint8_t kMavStateCritical = 5;
 
 // Minor + major page faults of the calling thread so far (one syscall).
@@ -340,6 +341,23 @@ void Daemon::cycle(std::int64_t now_ns) {
     next_second_ns_ += ((now_ns - next_second_ns_) / 1'000'000'000 + 1) * 1'000'000'000;
     update_status(now_ns);
     publish_health(now_ns);
+    // A noisy scanner link: said when it starts and every 10 s while it lasts.
+    if (status_.link_noisy && (!noise_said_ || now_ns - noise_said_ns_ >= kNoiseRepeatNs)) {
+      char text[51];
+      std::snprintf(text, sizeof text, "slant: link noisy: %.0f %% of scans damaged",
+                    status_.link_damaged_pct);
+      statustext(kSeverityWarning, text);
+      log("scanner link noisy: %.1f %% of the scans of the last %d s damaged (%" PRIu64
+          " damaged frames, %" PRIu64 " damaged answers, %" PRIu64 " commands sent again so far)",
+          status_.link_damaged_pct, Status::kNoiseWindowS, status_.link_frames_damaged,
+          status_.link_replies_damaged, status_.link_command_retries);
+      noise_said_ = true;
+      noise_said_ns_ = now_ns;
+    } else if (!status_.link_noisy && noise_said_ && status_.link_damaged_pct >= 0.0) {
+      statustext(mavlink::kMavSeverityInfo, "slant: scanner link clean again");
+      log("scanner link clean again");
+      noise_said_ = false;
+    }
     // A recorder that cannot keep up (a slow or hung disk): said once a second at most.
     const std::uint64_t dropped = status_.record_drops - record_drops_reported_;
     if (dropped > 0) {
@@ -490,6 +508,8 @@ void Daemon::take_events() {
       case hokuyo::DriverEvent::Kind::kFault: {
         ++faults_seen_[static_cast<std::size_t>(e->fault)];
         log("scanner fault (%s): %s", hokuyo::fault_name(e->fault), e->text);
+        // Damaged scans on a link that streams on: "link noisy" says it, rate-limited.
+        if (e->fault == hokuyo::DriverFault::kChecksumErrors) break;
         char text[51];
         std::snprintf(text, sizeof text, "slant: scanner %s", hokuyo::fault_name(e->fault));
         statustext(kSeverityError, text);
@@ -666,6 +686,24 @@ void Daemon::update_status(std::int64_t now_ns) {
   s.drops.queue_full = sc.scans_queue_full.load(std::memory_order_relaxed);
   s.drops.no_navigation = cc.scans_without_nav;
   s.scanner_restarts = sc.restarts.load(std::memory_order_relaxed);
+  s.link_frames_damaged = sc.frames_damaged.load(std::memory_order_relaxed);
+  s.link_replies_damaged = sc.replies_damaged.load(std::memory_order_relaxed);
+  s.link_command_retries = sc.command_retries.load(std::memory_order_relaxed);
+  {
+    // The share of damaged frames over the last seconds (the ring holds one
+    // sample a second; the oldest is the window's start).
+    const std::size_t n = noise_ring_.size();
+    noise_ring_[noise_seconds_ % n] = {sc.scans_delivered.load(std::memory_order_relaxed),
+                                       s.link_frames_damaged};
+    const std::size_t oldest =
+        noise_seconds_ + 1 >= n ? (noise_seconds_ + 1) % n : 0;
+    ++noise_seconds_;
+    const std::uint64_t ok = noise_ring_[(noise_seconds_ - 1) % n].first - noise_ring_[oldest].first;
+    const std::uint64_t bad = noise_ring_[(noise_seconds_ - 1) % n].second - noise_ring_[oldest].second;
+    s.link_damaged_pct = ok + bad > 0 ? 100.0 * static_cast<double>(bad) / static_cast<double>(ok + bad)
+                                      : -1.0;
+    s.link_noisy = bad >= 3 && s.link_damaged_pct >= 1.0;
+  }
   const mavlink::NavCounters& nc = chain_->nav_decoder().counters();
   s.nav_datagrams = nc.datagrams;
   s.nav_samples = cc.nav_samples;
@@ -817,12 +855,17 @@ void Daemon::housekeeping() {
                       !s.autopilot_open ? "DOWN" : (s.autopilot_seen ? "up" : "silent"),
                       s.autopilot_streaming ? "arriving" : "missing", sync);
       }
+      char noise[64] = "";
+      if (s.link_noisy) {
+        std::snprintf(noise, sizeof noise, " | link noisy: %.0f %% of scans damaged",
+                      s.link_damaged_pct);
+      }
       std::printf("slantd: t=%.1f s | height %s | nav %s | scanner %s %" PRIu64
-                  "/s, %" PRIu64 " scans%s | boxes %d | gate %s | cycles %" PRIu64
+                  "/s, %" PRIu64 " scans%s%s | boxes %d | gate %s | cycles %" PRIu64
                   " missed %" PRIu64
                   " | cycle %.2f ms worst %.2f ms | wake p99 %.3f ms max %.3f ms%s\n",
                   s.uptime_s, height, nav, scanner_state_name(s.scanner), s.scans_per_s,
-                  s.scans_processed, drops, s.boxes, gate, s.cycles, s.missed_deadlines,
+                  s.scans_processed, drops, noise, s.boxes, gate, s.cycles, s.missed_deadlines,
                   ms(s.cycle_last_ns), ms(s.cycle_worst_ns), ms(s.wake_p99_ns), ms(s.wake_max_ns),
                   autopilot);
       std::fflush(stdout);
@@ -861,6 +904,9 @@ std::string Daemon::summary() const {
     << " dropped (" << s.drops.damaged << " damaged, " << s.drops.queue_full << " queue full, "
     << s.drops.no_navigation << " without navigation); scanner restarts " << s.scanner_restarts
     << "\n";
+  o << "slantd: scanner link: " << s.link_frames_damaged << " damaged frames, "
+    << s.link_replies_damaged << " damaged answers, " << s.link_command_retries
+    << " commands sent again\n";
   o << "slantd: heights: " << s.height_status[0] << " valid";
   for (std::size_t i = 1; i < s.height_status.size(); ++i) {
     if (s.height_status[i] == 0) continue;

@@ -77,6 +77,14 @@ struct Status {
   std::uint64_t scans_per_s = 0;  // in the last second
   ScanDrops drops;
   std::uint64_t scanner_restarts = 0;
+  // The scanner link's noise: of the frames of the stream in the last
+  // kNoiseWindowS seconds, the share damaged (-1: no frames in the window).
+  static constexpr int kNoiseWindowS = 5;
+  double link_damaged_pct = -1.0;
+  bool link_noisy = false;  // at least 1 % and 3 frames damaged in the window
+  std::uint64_t link_frames_damaged = 0;
+  std::uint64_t link_replies_damaged = 0;
+  std::uint64_t link_command_retries = 0;
   std::uint64_t nav_datagrams = 0;
   std::uint64_t nav_samples = 0;
   std::array<std::uint64_t, static_cast<std::size_t>(mavlink::NavDrop::kCount)> nav_dropped{};
@@ -239,6 +247,11 @@ class Daemon : private LinkSink {
   std::uint64_t record_drops_reported_ = 0;
   bool recording_dropping_ = false;
   std::uint64_t events_seen_ = 0;
+  // Link noise: (delivered, damaged) at each of the last seconds; when it was said.
+  std::array<std::pair<std::uint64_t, std::uint64_t>, Status::kNoiseWindowS + 1> noise_ring_{};
+  std::uint64_t noise_seconds_ = 0;
+  bool noise_said_ = false;
+  std::int64_t noise_said_ns_ = 0;
   std::array<std::uint64_t, hokuyo::kDriverFaultCount> faults_seen_{};
 
   // Hand-over to the housekeeping thread.

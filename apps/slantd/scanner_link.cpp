@@ -149,6 +149,9 @@ void ScannerLink::publish_counters() {
   counters_.scans_damaged.store(driver_->parser_counters().scans_rejected,
                                 std::memory_order_relaxed);
   counters_.restarts.store(s.restarts, std::memory_order_relaxed);
+  counters_.frames_damaged.store(s.scans_damaged, std::memory_order_relaxed);
+  counters_.replies_damaged.store(s.replies_damaged, std::memory_order_relaxed);
+  counters_.command_retries.store(s.command_retries, std::memory_order_relaxed);
   counters_.driver_state.store(static_cast<std::uint8_t>(driver_->state()),
                                std::memory_order_relaxed);
   counters_.last_fault.store(static_cast<std::uint8_t>(driver_->last_fault()),

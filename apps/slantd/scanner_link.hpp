@@ -32,6 +32,11 @@ struct ScannerCounters {
   std::atomic<std::uint64_t> events_lost{0};
   std::atomic<std::uint64_t> record_drops{0};     // scanner bytes the recorder had no room for
   std::atomic<std::uint64_t> restarts{0};
+  // Link noise, as the driver counts it: damaged frames of the stream, damaged
+  // answers to its commands, commands sent again.
+  std::atomic<std::uint64_t> frames_damaged{0};
+  std::atomic<std::uint64_t> replies_damaged{0};
+  std::atomic<std::uint64_t> command_retries{0};
   std::atomic<std::uint8_t> driver_state{0};      // hokuyo::DriverState
   std::atomic<std::uint8_t> last_fault{0};        // hokuyo::DriverFault
   std::atomic<std::int64_t> last_scan_ns{0};
