@@ -54,6 +54,9 @@ std::int64_t monotonic_ns() {
 namespace {
 
 constexpr std::int64_t kConnectTimeoutNs = 2'000'000'000;
+// A sensor answers QT within a scan period (the rest of the scan being sent
+// first): scans of the old stream still coming this long after mean it did not.
+constexpr std::int64_t kCommandUnheardNs = 60'000'000;
 constexpr int kStepsRearToStep0 = 180;  // rear centre is 45 deg before step 0
 
 bool is_hardware_fault(std::string_view status) {
@@ -231,6 +234,15 @@ void HokuyoDriver::resend(std::int64_t now) {
   sent_at_ns_ = stamp_now();
   reply_deadline_ns_ = now + cfg_.reply_timeout_ns;
   flush_tx();
+}
+
+// The old stream still runs long after QT or RS went out: the command was not
+// heard (sent to a sensor that hung and has come back, say): ask again.
+void HokuyoDriver::stream_goes_on() {
+  if (awaiting_ && (state_ == DriverState::kStopping || state_ == DriverState::kResetting) &&
+      read_stamp_ns_ - sent_at_ns_ > kCommandUnheardNs) {
+    answer_damaged();
+  }
 }
 
 // Damage where the answer to the command in flight should be.
@@ -592,6 +604,7 @@ void HokuyoDriver::on_scan(const Scan& scan, const ScipReplyInfo& info) {
   }
   if (state_ != DriverState::kStreaming || !ours) {
     ++stats_.scans_ignored;  // leftovers of an earlier stream
+    stream_goes_on();
     return;
   }
   const std::int64_t sensor_ms = unwrapper_.unwrap(scan.sensor_time_ms);
@@ -618,6 +631,7 @@ void HokuyoDriver::on_error(const ScipError& error) {
     const bool scan = is_scan_command(error.command);
     if (error.reason == ScipErrorReason::kInfoSum) return;
     if (!error.rejected || !scan || state_ == DriverState::kStartStream) answer_damaged();
+    if (scan && error.rejected) stream_goes_on();
     return;
   }
   if (error.reason == ScipErrorReason::kJunkSkipped) {

@@ -184,6 +184,7 @@ class HokuyoDriver : private ScipListener {
   void send(const char* command, DriverState next, std::int64_t now);
   void resend(std::int64_t now);
   void answer_damaged();
+  void stream_goes_on();
   void begin_streaming(std::int64_t now);
   void fault(DriverFault f, std::int64_t now, const char* fmt, ...)
       __attribute__((format(printf, 4, 5)));
