@@ -77,9 +77,12 @@ WriteStatus Writer::open(const std::string& path, std::string_view meta_toml,
   counters_ = {};
   if (meta_toml.size() > kMaxMetaBytes) return {WriteError::kMetaTooLarge, 0};
 
-  int flags = O_WRONLY | O_CREAT | O_CLOEXEC | (options.exclusive ? O_EXCL : O_TRUNC);
+  // O_NONBLOCK for the open only: a FIFO nobody reads fails at once (ENXIO)
+  // instead of blocking the writer for ever; writes block as usual.
+  int flags = O_WRONLY | O_CREAT | O_CLOEXEC | O_NONBLOCK | (options.exclusive ? O_EXCL : O_TRUNC);
   fd_ = ::open(path.c_str(), flags, 0644);
   if (fd_ < 0) return {WriteError::kOpenFailed, errno};
+  ::fcntl(fd_, F_SETFL, ::fcntl(fd_, F_GETFL) & ~O_NONBLOCK);
 
   const std::size_t header_bytes = kFileHeaderFixedBytes + meta_toml.size() + kRecordCrcBytes;
   buffer_.reserve(std::max(options.initial_buffer_bytes, header_bytes));
@@ -152,7 +155,9 @@ WriteStatus Writer::write_all(const std::uint8_t* data, std::size_t size) {
 }
 
 WriteStatus Writer::sync_now() {
-  if (::fdatasync(fd_) != 0) return {WriteError::kSyncFailed, errno};
+  // EINVAL: a file that cannot be synced (a pipe, a character device): its
+  // bytes are as far as they go.
+  if (::fdatasync(fd_) != 0 && errno != EINVAL) return {WriteError::kSyncFailed, errno};
   ++counters_.syncs;
   unsynced_ = false;
   last_sync_ns_ = monotonic_ns();
