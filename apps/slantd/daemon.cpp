@@ -27,6 +27,7 @@ constexpr int kBoxesPerOutput = 32;       // nearest boxes sent per box output
 constexpr double kBoxOutputHz = 5.0;
 constexpr std::uint8_t kSeverityError = 3;
 constexpr std::uint8_t kSeverityWarning = 4;
+constexpr std::int64_t kRecordingStallNs = 2'000'000'000;  // no record written: stalled
 constexpr std::int64_t kNoiseRepeatNs = 10'000'000'000;  // "link noisy" at most this often
 constexpr std::uint8_t kMavStateCritical = 5;
 
@@ -173,6 +174,9 @@ Daemon::~Daemon() {
   housekeeping_stop_.store(true);
   housekeeping_thread_.join();
   if (recorder_) recorder_->stop();
+  // A writer stuck in a hung disk still uses its Recorder: leave it to the
+  // process's end.
+  if (recorder_ && recorder_->abandoned()) static_cast<void>(recorder_.release());
 }
 
 void Daemon::set_scanner(std::unique_ptr<hokuyo::Transport> transport) {
@@ -369,6 +373,28 @@ void Daemon::cycle(std::int64_t now_ns) {
     }
     recording_dropping_ = dropped > 0;
     record_drops_reported_ = status_.record_drops;
+    if (recorder_) {
+      // Records are queued every cycle: a writer that writes none for a while
+      // is stuck (a hung or very slow disk), long before the queues fill.
+      const std::uint64_t written = recorder_->counters().written.load(std::memory_order_relaxed);
+      if (written != records_written_seen_) {
+        records_written_seen_ = written;
+        records_written_at_ns_ = now_ns;
+        if (recording_stalled_) log("recording writes again");
+        recording_stalled_ = false;
+      } else if (written > 0 && !recording_stalled_ && !recorder_->failed() &&
+                 now_ns - records_written_at_ns_ >= kRecordingStallNs) {
+        statustext(kSeverityWarning, "slant: recording stalled, disk not writing");
+        log("recording: nothing written for %.1f s (a hung or very slow disk?); records queue up,"
+            " then are dropped", ms(now_ns - records_written_at_ns_) * 1e-3);
+        recording_stalled_ = true;
+      }
+    }
+    if (recorder_ && !recording_failed_said_ && recorder_->failed()) {
+      statustext(kSeverityError, "slant: recording failed, not recording");
+      log("recording failed (the reason is on stderr above); flying on without it");
+      recording_failed_said_ = true;
+    }
   }
 }
 

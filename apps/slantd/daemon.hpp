@@ -246,6 +246,10 @@ class Daemon : private LinkSink {
   std::uint64_t record_drops_ = 0;
   std::uint64_t record_drops_reported_ = 0;
   bool recording_dropping_ = false;
+  bool recording_failed_said_ = false;
+  bool recording_stalled_ = false;
+  std::uint64_t records_written_seen_ = 0;
+  std::int64_t records_written_at_ns_ = 0;
   std::uint64_t events_seen_ = 0;
   // Link noise: (delivered, damaged) at each of the last seconds; when it was said.
   std::array<std::pair<std::uint64_t, std::uint64_t>, Status::kNoiseWindowS + 1> noise_ring_{};

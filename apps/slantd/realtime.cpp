@@ -92,6 +92,19 @@ void Thread::join() {
   started_ = false;
 }
 
+bool Thread::join_within(std::int64_t timeout_ns) {
+  if (!started_) return true;
+  timespec deadline{};
+  ::clock_gettime(CLOCK_REALTIME, &deadline);  // pthread_timedjoin_np's clock
+  const std::int64_t ns = deadline.tv_nsec + timeout_ns;
+  deadline.tv_sec += static_cast<time_t>(ns / 1'000'000'000);
+  deadline.tv_nsec = static_cast<long>(ns % 1'000'000'000);
+  const int r = ::pthread_timedjoin_np(static_cast<pthread_t>(handle_), nullptr, &deadline);
+  if (r != 0) ::pthread_detach(static_cast<pthread_t>(handle_));
+  started_ = false;
+  return r == 0;
+}
+
 void* Thread::trampoline(void* self) {
   auto* t = static_cast<Thread*>(self);
   ::pthread_setname_np(::pthread_self(), t->name_);

@@ -28,6 +28,9 @@ class Thread {
   // name (at most 15 characters) shows in top -H, ps -L and /proc/PID/task.
   void start(const char* name, std::function<void()> body, std::size_t stack_bytes = 1 << 20);
   void join();
+  // Joins if the thread ends within timeout_ns; else detaches it and returns
+  // false (a thread stuck in a system call, e.g. a write to a hung disk).
+  bool join_within(std::int64_t timeout_ns);
   bool running() const { return started_; }
 
  private:

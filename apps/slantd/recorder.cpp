@@ -27,7 +27,7 @@ Recorder::Recorder(std::string path, std::int64_t fsync_interval_ns, std::size_t
       scanner_(ring_bytes(queue_records), queue_records),
       buffer_(64 * 1024) {}
 
-Recorder::~Recorder() { stop(); }
+Recorder::~Recorder() { stop(); }  // (an abandoned one is never destroyed: Daemon)
 
 void Recorder::start(std::function<bool(std::string& meta, bool must)> meta) {
   meta_ = std::move(meta);
@@ -35,13 +35,21 @@ void Recorder::start(std::function<bool(std::string& meta, bool must)> meta) {
   thread_.start("slantd-recorder", [this] { run(); });
 }
 
-void Recorder::stop() {
-  if (!thread_.running()) return;
+bool Recorder::stop() {
+  if (!thread_.running()) return !abandoned_;
   stop_.store(true);
-  thread_.join();
+  if (!thread_.join_within(kStopWaitNs)) abandoned_ = true;
+  return !abandoned_;
 }
 
-std::string Recorder::error() const { return error_set_.load() ? error_ : std::string(); }
+std::string Recorder::error() const {
+  if (abandoned_) {
+    return path_ + ": the writer did not finish within " +
+           std::to_string(kStopWaitNs / 1'000'000'000) +
+           " s (a hung disk?); records still queued are lost";
+  }
+  return error_set_.load() ? error_ : std::string();
+}
 
 void Recorder::run() {
   const std::int64_t started = monotonic_now_ns();

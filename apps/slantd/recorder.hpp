@@ -38,8 +38,15 @@ class Recorder {
   // records wait in the queues until then. Throws nothing; an open failure is
   // reported through error().
   void start(std::function<bool(std::string& meta, bool must)> meta);
-  // Writes what is queued, closes the file (synced), joins.
-  void stop();
+  // Writes what is queued, closes the file (synced), joins. A writer thread
+  // that does not end within kStopWaitNs (stuck in a write to a hung disk) is
+  // left behind: stop() returns false, error() says so, and the Recorder must
+  // then outlive the process (abandoned()).
+  static constexpr std::int64_t kStopWaitNs = 5'000'000'000;
+  bool stop();
+  bool abandoned() const { return abandoned_; }
+  // Set once the recording has failed (open or write); error() says how.
+  bool failed() const { return error_set_.load(); }
 
   const std::string& path() const { return path_; }
   const RecorderCounters& counters() const { return counters_; }
@@ -63,6 +70,7 @@ class Recorder {
   RecorderCounters counters_;
   std::string error_;
   std::atomic<bool> error_set_{false};
+  bool abandoned_ = false;
   Thread thread_;
 };
 
