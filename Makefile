@@ -124,6 +124,12 @@ sanitize-thread: deps
 eval: build
 	$(VENV)/bin/python tools/eval/run.py --build $(BUILD) --out docs/evaluation
 
+# The fault matrix (tools/faults/run_matrix.py): every fault against the real
+# emulator and daemon, measured -> docs/faults/matrix.md (about 5 minutes).
+.PHONY: faults
+faults: build
+	$(VENV)/bin/python tools/faults/run_matrix.py --bin $(BUILD)/bin --out docs/faults
+
 # The closed loop with ArduPilot SITL, by hand (tools/sitl/README.md):
 #   make sitl-check SITL=PATH/arducopter [RUNS=20]
 .PHONY: sitl-check

@@ -176,6 +176,17 @@ foreach(mode serial udp pose-from)
   endif()
 endforeach()
 # Exit codes and one-line messages of cli.md.
+# The fault matrix, short (tools/faults/run_matrix.py --quick): byte errors at
+# 1e-3 and 1e-4, an unplug, a sensor reboot, each against the real emulator and
+# daemon with generous bounds; no damaged scan accepted. `make faults` runs it all.
+add_test(NAME faults:matrix_quick
+         COMMAND ${SLANT_PYTHON} ${PROJECT_SOURCE_DIR}/tools/faults/run_matrix.py --quick --check
+                 --bin $<TARGET_FILE_DIR:slantd>)
+set_tests_properties(faults:matrix_quick PROPERTIES LABELS faults TIMEOUT 150 RUN_SERIAL TRUE)
+if(SLANTD_TEST_ENVIRONMENT)
+  set_tests_properties(faults:matrix_quick PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
+endif()
+
 function(slantd_cli_test name expected_rc expected_text)
   add_test(NAME slantd_cli:${name}
            COMMAND sh -c "out=$($<TARGET_FILE:slantd> \"$@\" 2>&1); rc=$?; echo \"$out\"; \
