@@ -249,6 +249,7 @@ def run_row(binp, work, row):
     if holder is not None:
         os.close(holder)
     out = {"name": name, "faults": row.get("faults", ""), "rc": rc, "hung_at_exit": hung}
+    texts = listener.texts
     text = d_out.text() + "\n" + d_err.text()
     m = re.search(r"scans offered: (\d+) intact, (\d+) damaged", emu_out.text())
     out["offered"] = int(m[1]) if m else None
@@ -318,7 +319,6 @@ def run_row(binp, work, row):
             out["second_source_sent"] = marks.get("sent")
         if action == "sigkill":
             out["replay_note"] = r.stdout.strip().splitlines()[0] if r.stdout.strip() else ""
-    texts = listener.texts
     out["statustexts"] = sorted(set(x for _, x in texts))[:8]
     if row.get("kind") == "recorder":
         said = next(((t, x) for t, x in texts if "recording" in x), None)

@@ -296,12 +296,14 @@ struct Emulator::Impl {
     if (truth_file) std::fclose(truth_file);
   }
 
-  // With the model time and the host's CLOCK_MONOTONIC, for tools that time
-  // the host's reaction.
+  // With the model time of this turn of the loop (taken before what it did)
+  // and the same on the host's CLOCK_MONOTONIC, for tools that time the host's
+  // reaction.
   void log(const char* what) const {
     if (cfg.verbose) {
       std::fprintf(stderr, "slant-emulator: %s (t %.3f s, host %.6f s)\n", what,
-                   static_cast<double>(now_t) * 1e-9, static_cast<double>(now_ns()) * 1e-9);
+                   static_cast<double>(now_t) * 1e-9,
+                   static_cast<double>(host_start_ns + now_t) * 1e-9);
     }
   }
   void link_event(LinkEvent::Kind k) {
