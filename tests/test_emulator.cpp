@@ -325,4 +325,15 @@ TEST_CASE("emulator faults: spec parsing") {
   CHECK_THROWS_WITH(parse_faults("explode@3"), Catch::Contains("unknown fault 'explode'"));
   CHECK_THROWS_WITH(parse_faults("corrupt=lots"), Catch::Contains("not a non-negative number"));
   CHECK_THROWS_WITH(parse_faults("status@1:123"), Catch::Contains("two characters"));
+  const FaultPlan q = parse_faults("reset@6,burst@2:0.3,reboot@4,burst@1");
+  REQUIRE(q.events.size() == 4);
+  CHECK(q.events[0].kind == FaultEvent::Kind::kBurst);
+  CHECK(q.events[0].duration_s == 0.1);
+  CHECK(q.events[1].kind == FaultEvent::Kind::kBurst);
+  CHECK(q.events[1].duration_s == 0.3);
+  CHECK(q.events[2].kind == FaultEvent::Kind::kReboot);
+  CHECK(q.events[2].duration_s == 1.0);
+  CHECK(q.events[3].kind == FaultEvent::Kind::kReset);
+  CHECK(q.burst_rate == Approx(0.1));
+  CHECK_THROWS_WITH(parse_faults("reset@1:2"), Catch::Contains("reset takes no duration"));
 }

@@ -260,7 +260,8 @@ def run_row(binp, work, row):
     out["restarts"] = int(m[1]) if m else None
     m = re.search(r"recording \S+: (\d+) records, (\d+) dropped", text)
     out["records"], out["records_dropped"] = (int(m[1]), int(m[2])) if m else (None, None)
-    out["recording_error"] = next((l for _, l in reversed(d_err.lines) if "recording:" in l), "")
+    out["recording_error"] = next((l for _, l in reversed(d_err.lines) if "recording:" in l),
+                                  "").replace(record, "FILE")
 
     # Fault times from the emulator (host CLOCK_MONOTONIC).
     emu_events = []
@@ -268,7 +269,7 @@ def run_row(binp, work, row):
         m = re.match(r"slant-emulator: (.*) \(t [\d.]+ s, host ([\d.]+) s\)", line)
         if m:
             emu_events.append((float(m[2]), m[1]))
-    begin = {"unplugged", "stream stalled", "hanging", "rebooting", "connection reset",
+    begin = {"unplugged", "stream stalled", "hanging", "hanging mid-scan", "rebooting", "connection reset",
              "error burst", "error status"}
     ends = {"replugged", "rebooted", "client connected"}
     t_fault = next((t for t, w in emu_events if w in begin), marks.get("fault"))
@@ -410,7 +411,8 @@ def table(results):
             if res.get("recording_error"):
                 notes.append(res["recording_error"].replace("|", "/")[:80])
         if row.get("kind") == "kill":
-            notes.append(f"replay rc {res.get('replay_rc')}, {res.get('replayed')} scans replayed")
+            notes.append(f"the recording replays (exit code {res.get('replay_rc')}): "
+                         f"{res.get('replayed')} of the {res.get('offered')} scans offered before the kill")
         misses = res.get("misses", [])
         if misses:
             notes.append("MISSED: " + "; ".join(misses))

@@ -11,9 +11,11 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -244,6 +246,7 @@ class TcpLink {
 };
 
 constexpr std::size_t kTruthRing = 8192;
+constexpr std::int64_t kHangArmedNs = 50'000'000;
 
 }  // namespace
 
@@ -270,6 +273,11 @@ struct Emulator::Impl {
   bool unplugged = false;
   std::int64_t replug_at_ns = 0;  // model time
   std::int64_t hang_until_ns = 0;
+  // hang@: armed at T, begins in the middle of the next scan sent (or 50 ms
+  // after T if none comes), for hang_s.
+  bool hang_armed = false;
+  std::int64_t hang_armed_at_ns = 0;
+  double hang_s = 0.0;
   bool rebooting = false;
   std::int64_t reboot_done_ns = 0;  // model time
   std::int64_t burst_until_ns = 0;
@@ -389,8 +397,9 @@ struct Emulator::Impl {
         case FaultEvent::Kind::kUnplug: do_unplug(t, e.duration_s); break;
         case FaultEvent::Kind::kStall: model->stall_stream(); log("stream stalled"); break;
         case FaultEvent::Kind::kHang:
-          hang_until_ns = t + static_cast<std::int64_t>(e.duration_s * 1e9);
-          log("hanging");
+          hang_armed = true;
+          hang_armed_at_ns = t;
+          hang_s = e.duration_s;
           break;
         case FaultEvent::Kind::kStatus: model->fail_stream(e.status); log("error status"); break;
         case FaultEvent::Kind::kReboot:
@@ -416,6 +425,7 @@ struct Emulator::Impl {
           break;
       }
     }
+    if (hang_armed && t >= hang_armed_at_ns + kHangArmedNs) begin_hang(t, "hanging");
     if (rebooting && t >= reboot_done_ns) {
       rebooting = false;
       model->power_cycle(t);
@@ -480,7 +490,14 @@ struct Emulator::Impl {
     }
   }
 
-  void flush_output() {
+  void begin_hang(std::int64_t t, const char* what) {
+    hang_armed = false;
+    hang_until_ns = t + static_cast<std::int64_t>(hang_s * 1e9);
+    log(what);
+  }
+
+  // limit: send at most this many bytes of the queue (the rest waits).
+  void flush_output(std::size_t limit = SIZE_MAX) {
     OutputQueue& q = model->output();
     if (unplugged) q.clear();
     settle_spans();
@@ -488,8 +505,9 @@ struct Emulator::Impl {
     const double rate = cfg.faults.corrupt_rate + (now_t < burst_until_ns ? cfg.faults.burst_rate : 0.0);
     char buf[8192];
     std::array<std::uint32_t, 256> hits{};
-    for (int round = 0; round < 64 && q.size() > 0; ++round) {
-      const std::size_t n = std::min(q.size(), sizeof buf);
+    for (int round = 0; round < 64 && q.size() > 0 && limit > 0; ++round) {
+      const std::size_t n = std::min({q.size(), sizeof buf, limit});
+      limit -= n;
       std::memcpy(buf, q.data(), n);
       std::size_t n_hits = 0;
       std::uint64_t corrupted = 0;
@@ -649,7 +667,7 @@ void Emulator::run(const std::atomic<bool>& stop, double duration_s) {
     m.now_t = t;
     m.faults_due(t);
     if (!m.unplugged) m.service_input(t);
-    const bool hung = t < m.hang_until_ns;
+    bool hung = t < m.hang_until_ns;
     if (!hung) m.model->advance(t);
     while (m.have_event && m.event_time() <= t) {
       if (m.kind == sim::Simulator::Event::kScan) {
@@ -661,6 +679,12 @@ void Emulator::run(const std::atomic<bool>& stop, double duration_s) {
           m.record(s);
           const std::uint64_t after = m.model->output().committed_total();
           if (after > before) m.spans.push_back({before, after, false});
+          if (m.hang_armed) {
+            // Hang in the middle of this scan: its first half goes out.
+            m.flush_output(m.model->output().size() - static_cast<std::size_t>(after - before) / 2);
+            m.begin_hang(t, "hanging mid-scan");
+            hung = true;
+          }
         } else {
           std::lock_guard<std::mutex> lock(m.mu);
           m.stats.scans_dropped = m.model->scans_dropped();

@@ -6,7 +6,9 @@
 //   corrupt=RATE    each byte sent is replaced by a random other byte with
 //                   probability RATE (e.g. 1e-4)
 //   stall@T         at T the stream stops silently; commands are still answered
-//   hang@T[:D]      at T the sensor stops answering anything for D s (default 2)
+//   hang@T[:D]      the sensor stops answering anything for D s (default 2), from
+//                   the middle of the first scan it sends after T (half of it
+//                   goes out), or from T + 50 ms if it sends none
 //   status@T[:CC]   at T the stream stops with status CC (default 21; 50-97 is a
 //                   hardware fault that only RS clears)
 //   reboot@T[:D]    at T the sensor restarts: silent for D s (default 1), then up
