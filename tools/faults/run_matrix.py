@@ -309,7 +309,8 @@ def run_row(binp, work, row):
             # restarted yet are in the replay, but were not used).
             back = next((t for t, e in ev if t > (t_end or t_fault) and "streaming MD" in e), None)
             out["recover_ms"] = round((back - t_end) * 1000, 1) if back and t_end else None
-            out["fault_events"] = [e for t, e in ev if t_fault - 0.001 <= t <= t_fault + 15][:4]
+            out["fault_events"] = [e.replace(link, "LINK") for t, e in ev
+                                   if t_fault - 0.001 <= t <= t_fault + 15][:4]
         if row.get("kind") == "nav":
             lost = next((t for t, x in texts if "navigation lost" in x and t >= t_fault), None)
             back = next((t for t, x in texts if "navigation back" in x and t >= t_fault), None)
