@@ -345,7 +345,8 @@ TEST_CASE("driver: silence on a noisy link is still a stall, detected within the
   REQUIRE(stalled != rec.events.end());
   // The emulator's clock starts after t0: the delay is at least what is printed.
   const double after_ms = static_cast<double>(stalled->t_ns - (t0 + 2'500'000'000)) * 1e-6;
-  INFO("stall named " << after_ms << " ms after the stream stopped (timeout 300 ms): " << stalled->text);
+  INFO("stall named " << after_ms << " ms after the stream stopped (timeout 300 ms): "
+                      << stalled->text);
   CHECK(after_ms >= 250.0);
   CHECK(after_ms <= 700.0);
   CHECK(rec.faults(DriverFault::kStreamStalled) == 1);

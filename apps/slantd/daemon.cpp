@@ -719,15 +719,15 @@ void Daemon::update_status(std::int64_t now_ns) {
     // The share of damaged frames over the last seconds (the ring holds one
     // sample a second; the oldest is the window's start).
     const std::size_t n = noise_ring_.size();
-    noise_ring_[noise_seconds_ % n] = {sc.scans_delivered.load(std::memory_order_relaxed),
-                                       s.link_frames_damaged};
-    const std::size_t oldest =
-        noise_seconds_ + 1 >= n ? (noise_seconds_ + 1) % n : 0;
+    const std::pair<std::uint64_t, std::uint64_t> now{
+        sc.scans_delivered.load(std::memory_order_relaxed), s.link_frames_damaged};
+    noise_ring_[noise_seconds_ % n] = now;
     ++noise_seconds_;
-    const std::uint64_t ok = noise_ring_[(noise_seconds_ - 1) % n].first - noise_ring_[oldest].first;
-    const std::uint64_t bad = noise_ring_[(noise_seconds_ - 1) % n].second - noise_ring_[oldest].second;
-    s.link_damaged_pct = ok + bad > 0 ? 100.0 * static_cast<double>(bad) / static_cast<double>(ok + bad)
-                                      : -1.0;
+    const auto& first = noise_ring_[noise_seconds_ >= n ? noise_seconds_ % n : 0];
+    const std::uint64_t ok = now.first - first.first;
+    const std::uint64_t bad = now.second - first.second;
+    s.link_damaged_pct =
+        ok + bad > 0 ? 100.0 * static_cast<double>(bad) / static_cast<double>(ok + bad) : -1.0;
     s.link_noisy = bad >= 3 && s.link_damaged_pct >= 1.0;
   }
   const mavlink::NavCounters& nc = chain_->nav_decoder().counters();

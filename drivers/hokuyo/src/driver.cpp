@@ -396,7 +396,8 @@ void HokuyoDriver::recover(std::int64_t now) {
 void HokuyoDriver::on_reply(const ScipReplyInfo& info, const ScipReplyLines& lines) {
   const std::int64_t now = read_stamp_ns_;
   const bool mine = reply_matches(info);
-  if (!mine && awaiting_ && state_ != DriverState::kStreaming && !is_streaming_command(info.command)) {
+  if (!mine && awaiting_ && state_ != DriverState::kStreaming &&
+      !is_streaming_command(info.command)) {
     // A garbled echo: of no command we know, or of ours with other characters.
     ScipReplyInfo sent;
     parse_command_line(std::string_view(sent_.data(), sent_len_), sent);
@@ -422,14 +423,14 @@ void HokuyoDriver::on_reply(const ScipReplyInfo& info, const ScipReplyLines& lin
     bool bad_sum = false;
     for (int i = 0; i < lines.size(); ++i) {
       if (!lines[i].sum_ok) bad_sum = true;
-      for (const char c : lines[i].payload) hash = (hash ^ static_cast<unsigned char>(c)) * 16777619u;
+      for (const char c : lines[i].payload) {
+        hash = (hash ^ static_cast<unsigned char>(c)) * 16777619u;
+      }
     }
     if (bad_sum && retries_left_ > 0 && hash != last_answer_hash_) {
       ++stats_.replies_damaged;
-      last_answer_hash_ = hash;
-      const std::uint32_t keep = hash;
+      last_answer_hash_ = hash;  // (resend() keeps it)
       resend(now);
-      last_answer_hash_ = keep;
       return;
     }
   }
@@ -562,7 +563,8 @@ void HokuyoDriver::begin_streaming(std::int64_t now) {
   streaming_since_ns_ = now;
   reject_window_start_ns_ = now;
   rejects_in_window_ = 0;
-  const std::int64_t sweep_ns = static_cast<std::int64_t>(last_step_ + 1) * params_.step_period_ns();
+  const std::int64_t sweep_ns =
+      static_cast<std::int64_t>(last_step_ + 1) * params_.step_period_ns();
   scan_clock_.start(has_sync_, sync_offset_ns_, sync_sensor_ms_, sweep_ns + cfg_.transfer_delay_ns);
   backoff_ns_ = cfg_.reopen_backoff_min_ns;
   DriverEvent e;

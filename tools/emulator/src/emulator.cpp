@@ -502,7 +502,8 @@ struct Emulator::Impl {
     if (unplugged) q.clear();
     settle_spans();
     if (unplugged) return;
-    const double rate = cfg.faults.corrupt_rate + (now_t < burst_until_ns ? cfg.faults.burst_rate : 0.0);
+    const double rate =
+        cfg.faults.corrupt_rate + (now_t < burst_until_ns ? cfg.faults.burst_rate : 0.0);
     char buf[8192];
     std::array<std::uint32_t, 256> hits{};
     for (int round = 0; round < 64 && q.size() > 0 && limit > 0; ++round) {

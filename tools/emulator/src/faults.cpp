@@ -76,7 +76,9 @@ FaultPlan parse_faults(const std::string& spec) {
       e.duration_s = extra.empty() ? 0.1 : number(extra, item);
     } else if (name == "reset") {
       e.kind = FaultEvent::Kind::kReset;
-      if (!extra.empty()) throw std::invalid_argument("--faults: '" + item + "': reset takes no duration");
+      if (!extra.empty()) {
+        throw std::invalid_argument("--faults: '" + item + "': reset takes no duration");
+      }
     } else if (name == "stall") {
       e.kind = FaultEvent::Kind::kStall;
       if (!extra.empty()) throw std::invalid_argument("--faults: '" + item + "': stall takes no duration");
