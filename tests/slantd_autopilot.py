@@ -37,8 +37,8 @@ import time
 import tty
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from slantd_peer import (SCENARIO_CLIMB, SCENARIO_LEVEL, REALTIME, FAILURES, Dialect, Proc, check,  # noqa: E402
-                         write)
+from slantd_peer import (SCENARIO_CLIMB, SCENARIO_LEVEL, REALTIME, Dialect, NavTruth, Proc, check,  # noqa: E402
+                         exit_code, write)
 
 DRIFT = 200e-6   # the autopilot's clock runs this much fast
 RATE_HZ = 50.0   # [links] autopilot_rate_hz asked for
@@ -70,7 +70,7 @@ class Autopilot:
         self.silent = False        # unplugged or rebooting
         self.lost_one = False
         self.bad = 0
-        self.truth_t, self.truth_z, self.truth_n = [], [], []
+        self.truth = NavTruth()
         self.nav = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.nav.bind(("127.0.0.1", 0))
         self.nav.settimeout(0.1)
@@ -145,9 +145,7 @@ class Autopilot:
             for m in self.parser.parse_buffer(data) or []:
                 kind = m.get_type()
                 if kind == "LOCAL_POSITION_NED":
-                    self.truth_t.append(t)
-                    self.truth_z.append(m.z)
-                    self.truth_n.append(m.x)
+                    self.truth.add(t, m.x, m.z)
                     if 32 in self.streams:
                         self.send(self.d.MAVLink_local_position_ned_message(
                             ms, m.x, m.y, m.z, m.vx, m.vy, m.vz))
@@ -221,18 +219,6 @@ class Autopilot:
     def of(self, kind, t0=-1e18, t1=1e18):
         return [(t, m) for t, m in list(self.received) if m.get_type() == kind and t0 <= t <= t1]
 
-    def truth_height(self, t):
-        import bisect
-        i = bisect.bisect_left(self.truth_t, t)
-        if i <= 0 or i >= len(self.truth_t):
-            return None
-        for k in range(max(1, i - 30), min(len(self.truth_t), i + 30)):
-            if abs(self.truth_n[k] - self.truth_n[k - 1]) > 5.0:
-                return None  # within ~0.6 s of the restart of the flight
-        t0, t1 = self.truth_t[i - 1], self.truth_t[i]
-        z0, z1 = self.truth_z[i - 1], self.truth_z[i]
-        return -(z0 + (z1 - z0) * (t - t0) / max(t1 - t0, 1e-9))
-
     def close(self):
         self.stop = True
         for t in self.threads:
@@ -258,7 +244,7 @@ def heights(ap, t0, t1, label):
           f"{rate:.1f} Hz ({len(ds)} in {t1 - t0:.1f} s)")
     errors = []
     for _, m in ds:
-        h = ap.truth_height(m.time_boot_ms / 1000.0)
+        h = ap.truth.height(m.time_boot_ms / 1000.0)
         if h is not None:
             errors.append(abs(m.current_distance / 100.0 - h))
     if errors:
@@ -484,11 +470,7 @@ def main():
             run_pose_from({"bin": bin_dir, "work": tmp}, Dialect(dialect_dir))
         else:
             run({"bin": bin_dir, "work": tmp}, Dialect(dialect_dir), mode)
-    if FAILURES:
-        print(f"{len(FAILURES)} check(s) failed")
-        return 1
-    print("all checks held")
-    return 0
+    return exit_code()
 
 
 if __name__ == "__main__":

@@ -17,13 +17,8 @@ import subprocess
 import sys
 import tempfile
 
-FAILURES = []
-
-
-def check(condition, what):
-    print(("ok:   " if condition else "FAIL: ") + what, flush=True)
-    if not condition:
-        FAILURES.append(what)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from checks import check, exit_code  # noqa: E402
 
 
 def run(args, **kw):
@@ -169,11 +164,7 @@ def main():
             check(False, "consumer executable built")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    if FAILURES:
-        print(f"{len(FAILURES)} check(s) failed")
-        return 1
-    print("all checks held")
-    return 0
+    return exit_code()
 
 
 if __name__ == "__main__":

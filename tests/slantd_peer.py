@@ -46,13 +46,33 @@ import tempfile
 import threading
 import time
 
-FAILURES = []
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from checks import FAILURES, check, exit_code  # noqa: E402,F401
 
 
-def check(condition, what):
-    print(("ok:   " if condition else "FAIL: ") + what, flush=True)
-    if not condition:
-        FAILURES.append(what)
+class NavTruth:
+    """The navigation a peer relayed: its height at a time, linear between the
+    samples; None near a jump (the emulator flies the scenario again from its
+    start) or outside the samples."""
+
+    def __init__(self):
+        self.t, self.z, self.n = [], [], []
+
+    def add(self, t, n, z):
+        self.t.append(t)
+        self.n.append(n)
+        self.z.append(z)
+
+    def height(self, t):
+        i = bisect.bisect_left(self.t, t)
+        if i <= 0 or i >= len(self.t):
+            return None
+        for k in range(max(1, i - 30), min(len(self.t), i + 30)):
+            if abs(self.n[k] - self.n[k - 1]) > 5.0:
+                return None  # within ~0.6 s of the restart of the flight
+        t0, t1 = self.t[i - 1], self.t[i]
+        z0, z1 = self.z[i - 1], self.z[i]
+        return -(z0 + (z1 - z0) * (t - t0) / max(t1 - t0, 1e-9))
 
 
 SCENARIO_COMMON = """
@@ -195,7 +215,7 @@ class Relay:
             self.mav.signing.sign_outgoing = True
         self.target = None
         self.enabled = True
-        self.truth_t, self.truth_z, self.truth_n = [], [], []
+        self.truth = NavTruth()
         self.attitude_t, self.attitude_cos = [], []  # cos(tilt) = R(2,2) = cos(roll) cos(pitch)
         self.sent_t = []
         self.stop = False
@@ -213,9 +233,7 @@ class Relay:
             for m in self.parser.parse_buffer(data) or []:
                 kind = m.get_type()
                 if kind == "LOCAL_POSITION_NED":
-                    self.truth_t.append(t)
-                    self.truth_z.append(m.z)
-                    self.truth_n.append(m.x)
+                    self.truth.add(t, m.x, m.z)
                     frame = self.mav.local_position_ned_encode(m.time_boot_ms, m.x, m.y, m.z,
                                                                m.vx, m.vy, m.vz)
                 elif kind == "ATTITUDE":
@@ -228,19 +246,6 @@ class Relay:
                 if self.enabled and self.target:
                     out.sendto(frame.pack(self.mav), self.target)
                     self.sent_t.append(time.monotonic())
-
-    def truth_height(self, t):
-        """-z of the navigation at time t (linear between the samples); None near a jump
-        (the emulator flies the scenario again from its start) or outside the samples."""
-        i = bisect.bisect_left(self.truth_t, t)
-        if i <= 0 or i >= len(self.truth_t):
-            return None
-        for k in range(max(1, i - 30), min(len(self.truth_t), i + 30)):
-            if abs(self.truth_n[k] - self.truth_n[k - 1]) > 5.0:
-                return None  # within ~0.6 s of the restart of the flight
-        t0, t1 = self.truth_t[i - 1], self.truth_t[i]
-        z0, z1 = self.truth_z[i - 1], self.truth_z[i]
-        return -(z0 + (z1 - z0) * (t - t0) / max(t1 - t0, 1e-9))
 
     def truth_cos_tilt(self, t):
         """cos(tilt) of the navigation's attitude at time t (linear between the samples);
@@ -472,7 +477,7 @@ def mode_height_gate(args, dialect):
     check(rc == 0, f"slantd stopped by SIGTERM exits 0 (got {rc})")
     text = slantd.text()
     check("summary:" in text, "slantd printed its summary on SIGTERM")
-    distance_checks(out, t_start + 4.0, t_start + 12.0, relay.truth_height, "relayed nav",
+    distance_checks(out, t_start + 4.0, t_start + 12.0, relay.truth.height, "relayed nav",
                     relay.truth_cos_tilt)
 
     all_gates = out.of("SLANT_GATE")
@@ -501,7 +506,7 @@ def mode_height_gate(args, dialect):
     check(len(ods) > 200, f"OBSTACLE_DISTANCE while flying ({len(ods)} messages)")
     # When the aircraft is 5 m before the gate, the pillars stand 5.83 m away at +-31 deg
     # (sectors 6 and 66 of 5 deg, clockwise from the nose).
-    t_at = next((t for t, n in zip(relay.truth_t, relay.truth_n) if -5.0 <= n < -4.0), None)
+    t_at = next((t for t, n in zip(relay.truth.t, relay.truth.n) if -5.0 <= n < -4.0), None)
     check(t_at is not None, "the flight came within 5 m of the gate")
     if ods and t_at is not None:
         od = min(ods, key=lambda tm: abs(tm[0] - t_at))[1]
@@ -568,7 +573,7 @@ def mode_nav_loss(args, dialect):
     check(first_back is not None and first_back <= 0.5,
           f"valid again {first_back if first_back is None else round(first_back * 1000)} ms after "
           "navigation returned (limit 500 ms)")
-    distance_checks(out, t_resume + 1.0, t_resume + 2.9, relay.truth_height, "after the loss",
+    distance_checks(out, t_resume + 1.0, t_resume + 2.9, relay.truth.height, "after the loss",
                     relay.truth_cos_tilt)
 
 
@@ -578,7 +583,7 @@ def mode_tilt(args, dialect):
     time.sleep(11.0)
     rc = stop_relay_setup(emu, slantd, relay, out)
     check(rc == 0, f"slantd stopped by SIGTERM exits 0 (got {rc})")
-    compared = distance_checks(out, t_start + 4.0, t_start + 10.0, relay.truth_height,
+    compared = distance_checks(out, t_start + 4.0, t_start + 10.0, relay.truth.height,
                                "rolled and swaying", relay.truth_cos_tilt)
     if not compared:
         return
@@ -897,11 +902,7 @@ def main():
             print(__doc__)
             return 2
         modes[mode](args, dialect)
-    if FAILURES:
-        print(f"{len(FAILURES)} check(s) failed")
-        return 1
-    print("all checks held")
-    return 0
+    return exit_code()
 
 
 if __name__ == "__main__":
