@@ -125,6 +125,12 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   const bool too_steep = tilt_rad > config_.height.max_tilt_deg * kDegToRad;
   const double min_down = std::cos(config_.height.max_ray_angle_deg * kDegToRad);
 
+  const Eigen::Vector2d nose = r_mid.col(0).head<2>();
+  track_heading_ = nose.norm() > 1e-6 ? Eigen::Vector2d(nose.normalized()) : Eigen::Vector2d::UnitX();
+  track_origin_ne_ = r.pose.p_ned.head<2>();
+  track_sum_ne_.setZero();
+  track_sum_d_ = 0.0;
+  track_points_ = 0;
   ground_.begin_scan();
   for (int i = 0; i < scan.count; ++i) {
     const int step = scan.step_of(i);
@@ -168,7 +174,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
       } else {
         cp.cls = PointClass::kGround;
         // Every second ground return is plenty for 0.5 m cells (a scan has hundreds).
-        if (r.ground_points++ % 2 == 0) terrain_.add_ground_point(cp.p_ned, r.scan_index);
+        if (r.ground_points++ % 2 == 0) add_terrain_point(cp.p_ned, r.scan_index);
       }
     }
   }
@@ -183,6 +189,18 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   r.tracked = tracker_.update(boxes_, r.plane, r.pose.p_ned, approach, r.scan_index, r.t_ns);
   finish_height(r, too_steep ? HeightStatus::kTooSteep : HeightStatus::kValid);
   return r;
+}
+
+void Pipeline::add_terrain_point(const Eigen::Vector3d& p, std::int64_t scan) {
+  terrain_.add_ground_point(p, scan);
+  const Eigen::Vector2d rel = p.head<2>() - track_origin_ne_;
+  const double along = rel.dot(track_heading_);
+  const double aside = std::abs(rel.x() * track_heading_.y() - rel.y() * track_heading_.x());
+  if (along > 0.0 && aside <= config_.terrain.query_radius_m) {
+    track_sum_ne_ += p.head<2>();
+    track_sum_d_ += p.z();
+    ++track_points_;
+  }
 }
 
 // Obstacle returns in level runs along the scan line, as long as a platform's
@@ -207,7 +225,7 @@ void Pipeline::add_level_runs(ScanResult& r) {
     const Eigen::Vector2d span = (r.points[static_cast<std::size_t>(end - 1)].p_ned -
                                   r.points[static_cast<std::size_t>(begin)].p_ned).head<2>();
     if (span.norm() >= config_.level_run_min_m)
-      for (int i = begin; i < end; i += 2) terrain_.add_ground_point(r.points[static_cast<std::size_t>(i)].p_ned, r.scan_index);
+      for (int i = begin; i < end; i += 2) add_terrain_point(r.points[static_cast<std::size_t>(i)].p_ned, r.scan_index);
     begin = end;
   }
 }
@@ -227,23 +245,33 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   }
   // The ground this scan saw (its down coordinate): the stream the white
   // error of a per-scan median is learnt from.
-  // Where this scan's line meets the ground, placed by the navigation's
-  // position and heading only: the line's own points move with the attitude
-  // error along the ray (a pitch error makes a line deeper and nearer at
-  // once), which a fit of depth over position would take for a slope.
-  Eigen::Vector2d heading = (r.pose.q_ned_body * Eigen::Vector3d::UnitX()).head<2>();
-  heading = heading.norm() > 1e-6 ? Eigen::Vector2d(heading.normalized()) : Eigen::Vector2d::UnitX();
-  // How far ahead the lines meet the ground, smoothed over about a second so
-  // that one line's error does not move its own place.
-  if (r.plane.valid) {
-    const double lead = (r.plane.point_ned - r.pose.p_ned).head<2>().norm();
+  // Where this scan's line meets the ground on the track ahead (its part
+  // that will pass below), and how deep: the track point when enough of the
+  // line lies there, else the whole line's (the regression plane's support
+  // point, the scan median).
+  constexpr int kMinTrackPoints = 8;
+  const bool on_track = track_points_ >= kMinTrackPoints;
+  Eigen::Vector2d seen_ne = r.plane.valid ? Eigen::Vector2d(r.plane.point_ned.head<2>()) : r.pose.p_ned.head<2>();
+  double line_d = paper.scan_median_m + r.pose.p_ned.z();
+  if (on_track) {
+    seen_ne = track_sum_ne_ / track_points_;
+    line_d = track_sum_d_ / track_points_;
+  }
+  const bool line_seen = paper.valid() && r.plane.valid;
+  // The same place from the navigation's position and heading only: the
+  // line's own points move with the attitude error along the ray (a pitch
+  // error makes a line deeper and nearer at once), which a fit of depth over
+  // position would take for a slope. The distance ahead is smoothed over
+  // about a second so that one line's error does not move its own place.
+  if (line_seen) {
+    const double lead = (seen_ne - r.pose.p_ned.head<2>()).norm();
     line_lead_m_ = line_lead_m_ > 0.0 ? line_lead_m_ + (lead - line_lead_m_) / 40.0 : lead;
   }
-  const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), placed_ne = below_ne + line_lead_m_ * heading;
-  const Eigen::Vector2d ahead_ne = r.plane.valid ? Eigen::Vector2d(r.plane.point_ned.head<2>()) : placed_ne;
-  if (paper.valid()) {
-    scan_noise_.add(paper.scan_median_m + r.pose.p_ned.z());
-    if (r.plane.valid) lines_.add(ahead_ne, placed_ne, paper.scan_median_m + r.pose.p_ned.z());
+  const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), placed_ne = below_ne + line_lead_m_ * track_heading_;
+  const Eigen::Vector2d ahead_ne = seen_ne;
+  if (line_seen) {
+    scan_noise_.add(line_d);
+    lines_.add(seen_ne, placed_ne, line_d);
   }
   // The ground below, from the model; else this scan's median, carried to below.
   const double line_sigma = std::sqrt(scan_noise_.variance());
@@ -294,7 +322,7 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
                      : (below_ne - ahead_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
     common = std::hypot(common, config_.unseen_ground_sigma_m);
     has = true;
-    z = paper.scan_median_m + delta;
+    z = line_d - r.pose.p_ned.z() + delta;
     sigma = std::sqrt(scan_noise_.variance());
     source = HeightSource::kScan;
   }

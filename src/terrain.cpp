@@ -238,27 +238,39 @@ void LineProfile::find_jump() {
   constexpr double kJump_m = 0.5;      // the ground seen moves this much further than the lines' places
   constexpr double kSteady_m = 0.3;    // while on either side it moves on with them
   constexpr double kMinDrop_m = 0.15;  // and the far side lies this much lower
-  if (recent_size_ < 2 * kShadowSide) return;
-  // The jump between the lines kShadowSide and kShadowSide - 1 back: it has
-  // its lines on both sides now.
+  // The far side: the newest kShadowSide lines, steady. The jump before them
+  // takes one line step, or two where a line straddles the rim.
   const auto step = [&](int k) {  // how much further line k - 1 back is seen than placed, from line k back
     const Line& a = recent_back(k);
     const Line& b = recent_back(k - 1);
     return (b.seen_ne - a.seen_ne).norm() - (b.placed_ne - a.placed_ne).norm();
   };
-  const int rim = kShadowSide;  // index back of the rim's line
-  if (step(rim) < kJump_m) return;
-  double near = 0.0, far = 0.0;
-  for (int k = 0; k < kShadowSide; ++k) {
-    near += recent_back(rim + k).ground_d / kShadowSide;
-    far += recent_back(rim - 1 - k).ground_d / kShadowSide;
-    if (k > 0 && (std::abs(step(rim + k)) > kSteady_m || std::abs(step(rim - k)) > kSteady_m)) return;
+  const auto steady = [&](int newest, int count) {  // lines newest..newest+count-1 back
+    for (int k = newest + 1; k < newest + count; ++k)
+      if (std::abs(step(k)) > kSteady_m) return false;
+    return true;
+  };
+  const auto mean_d = [&](int newest) {
+    double d = 0.0;
+    for (int k = newest; k < newest + kShadowSide; ++k) d += recent_back(k).ground_d / kShadowSide;
+    return d;
+  };
+  if (recent_size_ < 2 * kShadowSide + 1 || !steady(0, kShadowSide)) return;
+  const int far_line = kShadowSide - 1;  // the oldest of the far side's lines
+  for (int straddling = 0; straddling <= 1; ++straddling) {
+    const int rim = far_line + 1 + straddling;
+    if (rim + kShadowSide > recent_size_) return;
+    double jump = 0.0;
+    for (int k = far_line + 1; k <= rim; ++k) jump += step(k);
+    if (jump < kJump_m || !steady(rim, kShadowSide)) continue;
+    const double far = mean_d(0);
+    if (far - mean_d(rim) < kMinDrop_m) return;  // a step up, or a stray line
+    jumps_[static_cast<std::size_t>(jump_head_)] =
+        Jump{recent_back(rim).seen_ne, recent_back(far_line).seen_ne, far, added_ - kShadowSide};
+    jump_head_ = (jump_head_ + 1) % kJumps;
+    jump_count_ = std::min(jump_count_ + 1, kJumps);
+    return;
   }
-  if (far - near < kMinDrop_m) return;  // a stray line, or a step up
-  jumps_[static_cast<std::size_t>(jump_head_)] =
-      Jump{recent_back(rim).seen_ne, recent_back(rim - 1).seen_ne, far, added_ - kShadowSide};
-  jump_head_ = (jump_head_ + 1) % kJumps;
-  jump_count_ = std::min(jump_count_ + 1, kJumps);
 }
 
 LineProfile::Shadow LineProfile::shadow_below(const Eigen::Vector2d& below) const {

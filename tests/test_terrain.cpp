@@ -262,3 +262,16 @@ TEST_CASE("line profile: one stray line is no shadow, nor is a step up") {
   CHECK_FALSE(stray.shadow_below({2.8, 0.0}).found);
   CHECK_FALSE(up.shadow_below({2.8, 0.0}).found);
 }
+
+TEST_CASE("line profile: a line that straddles the rim does not hide the shadow") {
+  LineProfile lines;
+  const double lead = 11.8;
+  double n = 0.0;
+  for (; n + lead < 14.0; n += 0.1) lines.add({n + lead, 0.0}, {n + lead, 0.0}, 2.5);
+  lines.add({n + lead + 0.6, 0.0}, {n + lead, 0.0}, 2.6);  // part on the rim, part beyond
+  n += 0.1;
+  for (int k = 0; k < 20; ++k, n += 0.1) lines.add({n + lead + 2.35, 0.0}, {n + lead, 0.0}, 3.0);
+  const LineProfile::Shadow s = lines.shadow_below({15.5, 0.0});
+  REQUIRE(s.found);
+  CHECK(s.far_ground_d == Approx(3.0));
+}

@@ -134,12 +134,21 @@ class Pipeline {
   RayTable rays_;
   void finish_height(ScanResult& r, HeightStatus status_override);
   void add_level_runs(ScanResult& r);
+  // A ground point into the model; those on the aircraft's track ahead (within
+  // the terrain query's radius of it) also make this scan's track point.
+  void add_terrain_point(const Eigen::Vector3d& p_ned, std::int64_t scan);
 
   ScanFilter prefilter_;
   HeightEstimator height_;
   TerrainGrid terrain_;
   LineProfile lines_;
-  double line_lead_m_ = 0.0;  // smoothed horizontal distance to the scan line
+  double line_lead_m_ = 0.0;  // smoothed horizontal distance to the scan line's track point
+  // This scan's ground on the aircraft's track ahead: the part of the line
+  // that will pass below (a step narrower than the line moves only it).
+  Eigen::Vector2d track_origin_ne_ = Eigen::Vector2d::Zero(), track_heading_ = Eigen::Vector2d::UnitX();
+  Eigen::Vector2d track_sum_ne_ = Eigen::Vector2d::Zero();
+  double track_sum_d_ = 0.0;
+  int track_points_ = 0;
   HeightFilter height_filter_;
   NoiseEstimate scan_noise_;
   // Where and from what the last height measurement came: its common error

@@ -139,7 +139,7 @@ class LineProfile {
   };
   static constexpr int kJumps = 16;
   // The last lines as they came (not merged), where jumps are looked for.
-  static constexpr int kRecent = 8;
+  static constexpr int kRecent = 10;
   const Line& recent_back(int k) const;  // k lines before the newest
   void find_jump();
   std::array<Line, kRecent> recent_{};
