@@ -296,6 +296,8 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     Section s(*t, "pipeline.", name);
     s.boolean("deskew", p.deskew);
     s.number("max_range_m", p.max_range_m, 0.1, 1000.0);
+    // Beyond 100 ms the lookup would leave the navigation's own gap bound.
+    s.number("nav_time_offset_ms", p.nav_time_offset_ms, -100.0, 100.0);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "prefilter", name)) {
@@ -451,6 +453,7 @@ std::string to_toml(const Config& c) {
     << "\n[pipeline]\n"
     << "deskew = " << (p.deskew ? "true" : "false") << "\n"
     << "max_range_m = " << p.max_range_m << "\n"
+    << "nav_time_offset_ms = " << p.nav_time_offset_ms << "\n"
     << "\n[prefilter]\n"
     << "enabled = " << (p.prefilter.enabled ? "true" : "false") << "\n"
     << "veil_max_angle_deg = " << p.prefilter.veil_max_angle_deg << "\n"

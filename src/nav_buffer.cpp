@@ -121,4 +121,10 @@ PoseStatus NavBuffer::pose_at(std::int64_t t_ns, Pose& out) const {
   return PoseStatus::kOk;
 }
 
+PoseStatus NavBuffer::pose_at(std::int64_t t_ns, Pose& out, std::int64_t attitude_offset_ns) const {
+  if (!attitude_at(t_ns + attitude_offset_ns, out.q_ned_body)) return PoseStatus::kNoAttitude;
+  if (!position_at(t_ns, out.p_ned, out.v_ned)) return PoseStatus::kNoPosition;
+  return PoseStatus::kOk;
+}
+
 }  // namespace slant

@@ -70,6 +70,7 @@ ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
 
 Pipeline::Pipeline(const PipelineConfig& config)
     : config_(config),
+      nav_offset_ns_(std::llround(config.nav_time_offset_ms * 1e6)),
       rays_(config.mount),
       prefilter_(config.prefilter),
       height_(config.height),
@@ -91,7 +92,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   const int last_step = scan.step_of(scan.count > 0 ? scan.count - 1 : 0);
   const int mid_step = (scan.first_step + last_step) / 2;
   r.t_ns = scan.time_of_step_ns(mid_step);
-  r.pose_status = nav.pose_at(r.t_ns, r.pose);
+  r.pose_status = nav.pose_at(r.t_ns, r.pose, nav_offset_ns_);
   if (r.pose_status != PoseStatus::kOk || scan.count <= 0) {
     finish_height(r, HeightStatus::kNoNavigation);
     r.plane.valid = false;
@@ -109,8 +110,9 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   bool deskew = false;
   if (config_.deskew) {
     Pose first, last;
-    if (nav.pose_at(scan.time_of_step_ns(scan.first_step), first) == PoseStatus::kOk &&
-        nav.pose_at(scan.time_of_step_ns(last_step), last) == PoseStatus::kOk && last_step > scan.first_step) {
+    if (nav.pose_at(scan.time_of_step_ns(scan.first_step), first, nav_offset_ns_) == PoseStatus::kOk &&
+        nav.pose_at(scan.time_of_step_ns(last_step), last, nav_offset_ns_) == PoseStatus::kOk &&
+        last_step > scan.first_step) {
       const double span = static_cast<double>(last_step - scan.first_step);
       sweep.r0 = first.q_ned_body.toRotationMatrix();
       sweep.dr = (last.q_ned_body.toRotationMatrix() - sweep.r0) / span;

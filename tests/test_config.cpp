@@ -108,3 +108,19 @@ TEST_CASE("the [prefilter] table sets the scan pre-filter and prints back") {
   CHECK_THROWS_WITH(apply_config("[prefilter]\nhistory_scans = 9\n", "p.toml", bad), Catch::Contains("history_scans"));
   CHECK_THROWS_WITH(apply_config("[prefilter]\nveil = 3\n", "p.toml", bad), Catch::Contains("unknown key"));
 }
+
+TEST_CASE("[pipeline] nav_time_offset_ms: read, range checked with one message, printed back") {
+  Config c;
+  CHECK(c.pipeline.nav_time_offset_ms == 0.0);
+  apply_config("[pipeline]\nnav_time_offset_ms = 19.5\n", "n.toml", c);
+  CHECK(c.pipeline.nav_time_offset_ms == 19.5);
+  Config back;
+  apply_config(to_toml(c), "printed", back);
+  CHECK(back.pipeline.nav_time_offset_ms == 19.5);
+  apply_config("[pipeline]\nnav_time_offset_ms = -4\n", "n.toml", c);  // an integer is a number
+  CHECK(c.pipeline.nav_time_offset_ms == -4.0);
+  CHECK(error_of("[pipeline]\nnav_time_offset_ms = 250.0\n") ==
+        "test.toml:2: key 'pipeline.nav_time_offset_ms': must be within [-100, 100]");
+  CHECK(error_of("[pipeline]\nnav_time_offset_ms = \"20ms\"\n") ==
+        "test.toml:2: key 'pipeline.nav_time_offset_ms': expected a number");
+}

@@ -113,6 +113,10 @@ TEST_CASE("nav buffer interpolates attitude and position and refuses stale data"
   REQUIRE(nav.pose_at(50'000'000, p) == PoseStatus::kOk);
   CHECK(p.q_ned_body.angularDistance(quaternion_from_euler(0, 0, 10.0 * kDegToRad)) < 1e-9);
   CHECK(p.p_ned.x() == Approx(0.25));
+  // An attitude 20 ms older than its stamp: the attitude stamped 70 ms, the position at 50.
+  REQUIRE(nav.pose_at(50'000'000, p, 20'000'000) == PoseStatus::kOk);
+  CHECK(p.q_ned_body.angularDistance(quaternion_from_euler(0, 0, 14.0 * kDegToRad)) < 1e-9);
+  CHECK(p.p_ned.x() == Approx(0.25));
   // Past the newest: extrapolated with the velocity, up to the gap limit.
   REQUIRE(nav.pose_at(150'000'000, p) == PoseStatus::kOk);
   CHECK(p.p_ned.x() == Approx(0.75));

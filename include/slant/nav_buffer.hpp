@@ -39,6 +39,10 @@ class NavBuffer {
   // Pose at host time t_ns: attitude interpolated (or held up to max_gap past
   // the newest), position interpolated (or extrapolated with its velocity).
   PoseStatus pose_at(std::int64_t t_ns, Pose& out) const;
+  // The same with the attitude taken at t_ns + attitude_offset_ns: a
+  // navigation whose attitude is older than its stamp by that much
+  // ([pipeline] nav_time_offset_ms) describes the vehicle at t_ns there.
+  PoseStatus pose_at(std::int64_t t_ns, Pose& out, std::int64_t attitude_offset_ns) const;
 
   bool has_attitude() const { return n_att_ > 0; }
   bool has_position() const { return n_pos_ > 0; }

@@ -46,6 +46,10 @@ struct PipelineConfig {
   // Beyond the paper. The defaults are what the evaluation (docs/evaluation)
   // shows better; the paper's method stays selectable.
   bool deskew = false;  // pose per step within the sweep instead of one per scan
+  // The navigation's attitude is this much older than its time stamp says (the
+  // attitude stamped t describes the vehicle at t - offset): a ray at time t
+  // takes the attitude stamped t + offset. slant-calibrate estimates it.
+  double nav_time_offset_ms = 0.0;
   HeightMethod height_method = HeightMethod::kTerrain;
   TerrainConfig terrain;
   HeightFilterConfig height_filter;
@@ -131,6 +135,7 @@ class Pipeline {
 
  private:
   PipelineConfig config_;
+  std::int64_t nav_offset_ns_;  // config_.nav_time_offset_ms, for every pose lookup
   RayTable rays_;
   void finish_height(ScanResult& r, HeightStatus status_override);
   void add_level_runs(ScanResult& r);
