@@ -235,7 +235,7 @@ set_tests_properties(slantd_install_find_package PROPERTIES ENVIRONMENT
 slant_test(test_calibrate LIBS slant::calibrate)
 if(TARGET slant-sim)
   slant_test(test_calibrate_cli LIBS slant::config slant::slog)
-  add_dependencies(test_calibrate_cli slant-sim slant-calibrate)
+  add_dependencies(test_calibrate_cli slant-sim slant-calibrate slant-replay)
 endif()
 # --- end calibrate
 

@@ -22,6 +22,7 @@ namespace {
 
 const std::string kSim = std::string(SLANT_BINARY_DIR) + "/bin/slant-sim";
 const std::string kCalibrate = std::string(SLANT_BINARY_DIR) + "/bin/slant-calibrate";
+const std::string kReplay = std::string(SLANT_BINARY_DIR) + "/bin/slant-replay";
 const std::string kSource = std::string(SLANT_SOURCE_DIR) + "/";
 const std::string kOut = std::string(SLANT_BINARY_DIR) + "/tests/test_calibrate_cli_";
 
@@ -88,7 +89,120 @@ bool has(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;
 }
 
+// Columns of a CSV file by name (header first).
+std::vector<std::vector<std::string>> csv_columns(const std::string& path,
+                                                  const std::vector<std::string>& names) {
+  std::istringstream in(read_text(path));
+  std::string line;
+  std::getline(in, line);
+  const auto split = [](const std::string& l) {
+    std::vector<std::string> cells;
+    std::string cell;
+    std::istringstream s(l);
+    while (std::getline(s, cell, ',')) cells.push_back(cell);
+    if (!l.empty() && l.back() == ',') cells.emplace_back();
+    return cells;
+  };
+  const std::vector<std::string> header = split(line);
+  std::vector<std::size_t> index;
+  for (const std::string& n : names) {
+    std::size_t i = 0;
+    while (i < header.size() && header[i] != n) ++i;
+    REQUIRE(i < header.size());
+    index.push_back(i);
+  }
+  std::vector<std::vector<std::string>> rows;
+  while (std::getline(in, line)) {
+    const std::vector<std::string> cells = split(line);
+    std::vector<std::string> row;
+    for (std::size_t i : index) row.push_back(i < cells.size() ? cells[i] : std::string());
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+// The rms error of slant-replay's valid heights against the truth's hag_m, scan by scan.
+double replay_height_rms(const std::string& slog, const std::string& truth,
+                         const std::string& config, const std::string& tag) {
+  const std::string out_csv = kOut + tag + ".csv";
+  const Run r = run(kReplay,
+                    "'" + slog + "' --csv '" + out_csv + "'" +
+                        (config.empty() ? std::string() : " --config '" + config + "'"),
+                    tag);
+  INFO(r.err);
+  REQUIRE(r.code == 0);
+  const auto got = csv_columns(out_csv, {"scan", "height_m", "height_valid"});
+  const auto want = csv_columns(truth, {"scan", "hag_m"});
+  REQUIRE(got.size() == want.size());
+  double sum = 0.0;
+  int n = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    REQUIRE(got[i][0] == want[i][0]);
+    if (got[i][2] != "1" || got[i][1].empty()) continue;
+    const double e = std::stod(got[i][1]) - std::stod(want[i][1]);
+    sum += e * e;
+    ++n;
+  }
+  REQUIRE(n > static_cast<int>(got.size()) / 2);
+  return std::sqrt(sum / n);
+}
+
 }  // namespace
+
+TEST_CASE("slant-calibrate: calib-nav-late (attitude 20 ms late, sway): the navigation's time "
+          "offset within 3 ms, and replaying with it lowers the height error") {
+  const std::string slog = kOut + "navlate.slog", truth = kOut + "navlate_truth.csv";
+  const Run sim = run(kSim,
+                      "'" + kSource + "scenarios/calib-nav-late.toml' --out '" + slog +
+                          "' --truth '" + truth + "'",
+                      "navlate_sim");
+  INFO(sim.err);
+  REQUIRE(sim.code == 0);
+  const Run r = calibrate(slog, "", "navlate");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  CHECK(r.err.empty());
+  const auto offset = estimate(r.out, "nav_time_offset_ms");
+  REQUIRE(offset);
+  CHECK(std::abs(offset->value - 20.0) < 3.0);
+  CHECK(offset->configured == 0.0);
+  CHECK(offset->sigma > 0.0);
+  CHECK(offset->sigma < 3.0);
+  CHECK(has(r.out, "# set this key in the [pipeline] table of the configuration\n[pipeline]\n"));
+  // The mount is still there, fitted with the offset applied.
+  const auto kappa = estimate(r.out, "kappa_deg");
+  REQUIRE(kappa);
+  CHECK(std::abs(kappa->value - 12.0) < 0.1);
+  // The printed text loads, and sets the key.
+  slant::Config loaded;
+  REQUIRE_NOTHROW(slant::apply_config(r.out, "slant-calibrate output", loaded));
+  CHECK(loaded.pipeline.nav_time_offset_ms == Approx(offset->value).margin(1e-9));
+
+  // The key applied in slant-replay: the attitude 20 ms late costs height accuracy in sway.
+  const std::string config = kOut + "navlate_offset.toml";
+  write_text(config, "[pipeline]\nnav_time_offset_ms = " + std::to_string(offset->value) + "\n");
+  const double without = replay_height_rms(slog, truth, "", "navlate_replay0");
+  const double with = replay_height_rms(slog, truth, config, "navlate_replay1");
+  INFO("height rms without " << without << " m, with " << with << " m");
+  CHECK(without > 0.02);
+  CHECK(with < 0.98 * without);
+}
+
+TEST_CASE("slant-calibrate: level flight without sway: the time offset is not observable") {
+  const std::string slog = record("scenarios/calib-level.toml", "level_offset");
+  const Run r = calibrate(slog, "", "level_offset");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  CHECK_FALSE(estimate(r.out, "nav_time_offset_ms"));
+  CHECK(has(r.out, "# nav_time_offset_ms left out: not observable in this flight"));
+  CHECK(has(r.out, "the attitude hardly changed"));
+  CHECK(has(r.out, "keep the configured 0.00"));
+  // --no-time-offset: no [pipeline] table at all.
+  const Run off = calibrate(slog, "--no-time-offset", "level_no_offset");
+  REQUIRE(off.code == 0);
+  CHECK_FALSE(has(off.out, "[pipeline]"));
+  CHECK_FALSE(has(off.out, "nav_time_offset_ms"));
+}
 
 TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (true 12 / 0): "
           "both within 0.1 deg") {

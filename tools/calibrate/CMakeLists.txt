@@ -3,7 +3,8 @@
 add_library(slant_calibrate
   src/mount_estimator.cpp
   src/recording_rays.cpp
-  src/report.cpp)
+  src/report.cpp
+  src/time_offset.cpp)
 add_library(slant::calibrate ALIAS slant_calibrate)
 target_include_directories(slant_calibrate PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(slant_calibrate PUBLIC slant::core slant::config slant::slog

@@ -1,11 +1,14 @@
 // slant-calibrate: the mount (kappa, scan-plane roll, lever arm z) from a
 // recording over flat ground, printed as a TOML [mount] table (cli.md).
+#include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <string>
 
 #include "slant/calibrate/mount_estimator.hpp"
 #include "slant/calibrate/recording_rays.hpp"
 #include "slant/calibrate/report.hpp"
+#include "slant/calibrate/time_offset.hpp"
 #include "slant/cli_parse.hpp"
 #include "slant/config_file.hpp"
 #include "slant/slog/reader.hpp"
@@ -43,6 +46,8 @@ int main(int argc, char** argv) {
   CollectOptions collect;
   EstimatorOptions opt;
   double max_angle_deg = 60.0, max_sigma_deg = 0.25;
+  bool no_time_offset = false;
+  OffsetOptions offset_opt;
   app.add_option("log", log_path, "recording (.slog) over flat ground")->required();
   app.add_option("--config", config_path,
                  "configuration file (TOML); its [mount] is the configured mount, "
@@ -70,6 +75,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-sigma-m", opt.max_lever_sigma_m,
                  "a lever arm z less certain than this is not observable [m]")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_flag("--no-time-offset", no_time_offset,
+               "do not estimate the navigation's time offset ([pipeline] nav_time_offset_ms)");
+  app.add_option("--max-sigma-ms", offset_opt.max_sigma_ms,
+                 "a time offset less certain than this is not observable [ms]")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   if (const auto rc = slant::parse_command_line(app, argc, argv)) return *rc;
@@ -111,12 +122,40 @@ int main(int argc, char** argv) {
     if (++problems <= kMaxProblemLines)
       std::fprintf(stderr, "slant-calibrate: %s: %s\n", log_path.c_str(), line.c_str());
   };
+  // The rays with the configured time offset applied, as the pipeline applies it.
+  const auto offset_ns = [](double ms) { return static_cast<std::int64_t>(std::llround(ms * 1e6)); };
+  collect.attitude_offset_ns = offset_ns(config.pipeline.nav_time_offset_ms);
   const RayCollection rays = collect_ground_rays(reader, config, collect, on_problem);
   if (problems > kMaxProblemLines)
     std::fprintf(stderr, "slant-calibrate: %s: %d more problems not shown\n", log_path.c_str(),
                  problems - kMaxProblemLines);
 
-  const EstimateResult est = estimate_mount(rays.rays, config.pipeline.mount, opt);
+  EstimateResult est = estimate_mount(rays.rays, config.pipeline.mount, opt);
+  OffsetResult offset;
+  if (est.ok && !no_time_offset) {
+    // Every candidate offset reads the recording again (the problems were reported once).
+    const auto rays_at = [&](double ms) {
+      CollectOptions c = collect;
+      c.attitude_offset_ns = offset_ns(ms);
+      return collect_ground_rays(reader, config, c).rays;
+    };
+    // The ground as the fit at the configured offset found it: the search
+    // compares offsets, and a slope that comes and goes with a mount roll
+    // (one straight line) would move the score by more than the offset does.
+    EstimatorOptions search = opt;
+    const bool sloped = est[Param::kSlopeN].state == ParamState::kEstimated ||
+                        est[Param::kSlopeE].state == ParamState::kEstimated;
+    search.ground = sloped ? GroundModel::kSloped : GroundModel::kLevel;
+    offset = estimate_time_offset(rays_at, config.pipeline.mount, search, offset_opt);
+    if (!offset.ok) {
+      std::fprintf(stderr, "slant-calibrate: %s: time offset not estimated: %s\n",
+                   log_path.c_str(), offset.message.c_str());
+    } else if (offset.observable) {
+      // The mount as it is with the estimated offset applied.
+      const EstimateResult at = estimate_mount(rays_at(offset.value_ms), config.pipeline.mount, opt);
+      if (at.ok) est = at;
+    }
+  }
   if (!est.ok) {
     std::fprintf(stderr, "slant-calibrate: %s: nothing to calibrate from: %s\n", log_path.c_str(),
                  est.message.c_str());
@@ -129,6 +168,7 @@ int main(int argc, char** argv) {
   in.counters = &rays.counters;
   in.configured = &config;
   in.options = &opt;
+  if (!no_time_offset && offset.ok) in.offset = &offset;
   const std::string text = format_report(in);
   std::fwrite(text.data(), 1, text.size(), stdout);
   return std::fflush(stdout) == 0 ? 0 : 1;

@@ -152,7 +152,7 @@ class Collector : private hokuyo::ScipListener {
     for (int i = 0; i < p.n; ++i) {
       const Candidate& c = p.rays[static_cast<std::size_t>(i)];
       Pose pose;
-      if (nav_.pose_at(c.t_ns, pose) != PoseStatus::kOk) {
+      if (nav_.pose_at(c.t_ns, pose, sel_.attitude_offset_ns) != PoseStatus::kOk) {
         out_.rays.resize(start);
         ++out_.counters.scans_without_nav;
         return;

@@ -204,6 +204,27 @@ std::string format_report(const ReportInput& in) {
                   cfg.lever_arm_body.z());
   }
   if (cfg.upside_down) o += "upside_down = true  # as configured\n";
+
+  // The navigation's time offset, in the table of the key that applies it.
+  if (in.offset) {
+    const OffsetResult& t = *in.offset;
+    const double configured_ms = in.configured->pipeline.nav_time_offset_ms;
+    std::string curve;
+    for (std::size_t i = 0; i < t.offsets_ms.size(); ++i)
+      curve += format("%s%.0f:%.5f", i ? " " : "", t.offsets_ms[i], t.scores_m2[i]);
+    o += format("# navigation time offset: mean clipped squared ground residual [m^2] by "
+                "offset [ms]: %s\n",
+                curve.c_str());
+    o += "# set this key in the [pipeline] table of the configuration\n";
+    o += "[pipeline]\n";
+    if (t.observable)
+      o += format("nav_time_offset_ms = %.2f  # ±%.2f, configured %.2f\n", t.value_ms, t.sigma_ms,
+                  configured_ms);
+    else
+      o += format("# nav_time_offset_ms left out: not observable in this flight (±%s ms): %s; "
+                  "keep the configured %.2f\n",
+                  loose(t.sigma_ms).c_str(), t.why_not.c_str(), configured_ms);
+  }
   return o;
 }
 

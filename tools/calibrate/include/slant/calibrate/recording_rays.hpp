@@ -26,6 +26,11 @@ struct CollectOptions {
   std::size_t max_rays = 400'000;
   // How far past a scan's last ray the navigation must reach before its rays are placed.
   std::int64_t nav_lead_ns = 100'000'000;
+  // Each ray takes the attitude stamped this much after its own time (the
+  // navigation's attitude taken as that much older than its stamp, as
+  // [pipeline] nav_time_offset_ms). The turn test above uses the stamps as
+  // they are, so that every offset keeps the same scans.
+  std::int64_t attitude_offset_ns = 0;
 };
 
 struct RayCounters {

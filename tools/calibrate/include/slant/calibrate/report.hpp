@@ -7,6 +7,7 @@
 
 #include "slant/calibrate/mount_estimator.hpp"
 #include "slant/calibrate/recording_rays.hpp"
+#include "slant/calibrate/time_offset.hpp"
 #include "slant/config_file.hpp"
 
 namespace slant::calibrate {
@@ -18,6 +19,9 @@ struct ReportInput {
   const RayCounters* counters = nullptr;
   const Config* configured = nullptr;
   const EstimatorOptions* options = nullptr;
+  // The navigation's time offset: printed as a [pipeline] table after
+  // [mount]; null: not estimated (--no-time-offset).
+  const OffsetResult* offset = nullptr;
 };
 
 std::string format_report(const ReportInput& in);
