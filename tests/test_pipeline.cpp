@@ -170,3 +170,43 @@ TEST_CASE("processing without navigation gives no points and an invalid height")
   CHECK(r.height.status == HeightStatus::kNoNavigation);
   CHECK_FALSE(r.gate.found);
 }
+
+TEST_CASE("nav_time_offset_ms: the attitude stamped t + offset and the position as stamped") {
+  // Swaying over flat ground (5 deg, 2 s period) with a navigation whose
+  // attitude stamped t is the vehicle's at t - 20 ms: the configured offset
+  // puts the ground returns back on the ground.
+  const auto attitude = [](double t_s) {
+    const double phase = 2.0 * kPi * t_s / 2.0;
+    return quaternion_from_euler(5.0 * kDegToRad * std::sin(phase), 5.0 * kDegToRad * std::cos(phase), 0.0);
+  };
+  constexpr std::int64_t kLateNs = 20'000'000;
+  for (double offset_ms : {0.0, 20.0}) {
+    PipelineConfig config;
+    config.nav_time_offset_ms = offset_ms;
+    Pipeline pipeline(config);
+    NavBuffer nav;
+    test::World world;
+    double worst = 0.0;
+    for (std::int64_t t = 0; t <= 1'500'000'000; t += 10'000'000) {  // 151 samples: all kept
+      nav.add(AttitudeSample{t, attitude(static_cast<double>(t - kLateNs) * 1e-9)});
+      nav.add(PositionSample{t, Eigen::Vector3d(0, 0, -3), Eigen::Vector3d::Zero()});
+    }
+    for (int i = 0; i < 40; ++i) {
+      const std::int64_t t0 = 200'000'000 + i * kScanPeriodNs;
+      const std::int64_t t_mid = t0 + (kMaxSteps - 1) / 2 * Scan{}.step_period_ns;
+      Pose truth;
+      truth.q_ned_body = attitude(static_cast<double>(t_mid) * 1e-9);
+      truth.p_ned = Eigen::Vector3d(0, 0, -3);
+      const ScanResult& r = pipeline.process(world.scan_from(truth, config.mount, t0), nav);
+      REQUIRE(r.pose_status == PoseStatus::kOk);
+      CHECK(r.t_ns == t_mid);
+      CHECK(r.pose.p_ned.z() == Approx(-3.0));
+      if (offset_ms > 0.0) CHECK(r.pose.q_ned_body.angularDistance(truth.q_ned_body) < 0.01 * kDegToRad);
+      for (int k = 0; k < r.n_points; ++k)
+        worst = std::max(worst, std::abs(r.points[static_cast<std::size_t>(k)].p_ned.z()));
+    }
+    INFO("offset " << offset_ms << " ms: worst ground return " << worst << " m off the ground");
+    if (offset_ms > 0.0) CHECK(worst < 0.005);
+    else CHECK(worst > 0.03);
+  }
+}
