@@ -10,7 +10,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libbenchmark-dev python3 python3-venv rt-tests
 
 .PHONY: deps build test demo clean install cross-deps cross-test cross-test-aarch64 cross-test-armhf \
-  bench bench-deps fuzz fuzz-deps sanitize sanitize-thread
+  bench bench-deps fuzz fuzz-long fuzz-deps sanitize sanitize-thread soak soak-deps
 
 # Installs the Debian packages of $(2) that are missing (idempotent; dpkg-query,
 # not dpkg -s: with the cross architectures added, `dpkg -s zlib1g-dev` fails as
@@ -106,6 +106,13 @@ fuzz: fuzz-deps
 	cmake --preset fuzz
 	cmake --build --preset fuzz -j $(JOBS) --target fuzz_all
 	./fuzz/smoke.sh build-fuzz
+# Every target for FUZZ_LONG_SECONDS (1800) or FUZZ_LONG_RUNS (1e7) executions,
+# whichever comes first, one at a time; what they find that covers more is
+# merged into fuzz/corpus/<target>/; prints a table (fuzz/long.sh).
+fuzz-long: fuzz-deps
+	cmake --preset fuzz
+	cmake --build --preset fuzz -j $(JOBS) --target fuzz_all
+	./fuzz/long.sh build-fuzz
 
 # The whole ctest suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/),
 # and under ThreadSanitizer (build-tsan/).

@@ -2,9 +2,11 @@
 # ASan + UBSan and fuzzer coverage, so the libraries under test are instrumented).
 #   fuzz_<name> fuzz/corpus/<name>/ -max_total_time=60
 # `make fuzz` builds them in build-fuzz/ and gives each a short smoke run (fuzz/smoke.sh).
-set(SLANT_FUZZ_TARGETS scip_parser nav_decoder slog_reader scenario config)
+set(SLANT_FUZZ_TARGETS scip_parser scip_driver nav_decoder nav_signed slog_reader scenario config)
 set(_fuzz_libs_scip_parser slant::hokuyo)
+set(_fuzz_libs_scip_driver slant::hokuyo)
 set(_fuzz_libs_nav_decoder slant::mavlink)
+set(_fuzz_libs_nav_signed slant::mavlink)
 set(_fuzz_libs_slog_reader slant::slog)
 set(_fuzz_libs_scenario slant::scenario)
 set(_fuzz_libs_config slant::config)

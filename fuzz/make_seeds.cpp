@@ -2,12 +2,14 @@
 // (fuzz/corpus/<target>/) from the project's own encoders, so the seeds are
 // exactly what the sensor, the autopilot and the recorder produce. Run once
 // by hand when a format changes; the files are checked in.
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -99,6 +101,132 @@ int main(int argc, char** argv) {
   v2.enable_signing(key, 0, 1000);
   n = v2.encode_attitude(u, buf.size(), 1060, 0.0f, 0.1f, 0.2f);
   write(out / "nav_decoder" / "attitude-signed-fuzz-key", u, n);
+
+  // SCIP driver (fuzz_scip_driver.cpp): an options byte, then (op, arg) pairs;
+  // op 4 answers the driver's last command as the sensor does, 5 streams a
+  // scan, 6 lets arg * 5 ms pass, 7 is a link event, 0..3 raw bytes follow.
+  {
+    auto driver_seed = [&](const std::string& name, std::uint8_t options,
+                           const std::vector<std::uint8_t>& ops) {
+      std::string s(1, static_cast<char>(options));
+      s.append(ops.begin(), ops.end());
+      write(out / "scip_driver" / name, s);
+    };
+    auto bring_up = [](bool sync) {
+      std::vector<std::uint8_t> v = {4, 0, 4, 0, 4, 0, 4, 0};  // QT VV PP II
+      if (sync) {
+        v.insert(v.end(), {4, 0});                            // TM0
+        for (int i = 0; i < 12; ++i) v.insert(v.end(), {4, 0});  // TM1 round trips
+        v.insert(v.end(), {4, 0});                            // TM2
+      }
+      v.insert(v.end(), {4, 0, 4, 0});  // BM, MD/ME
+      return v;
+    };
+    auto scans = [](std::vector<std::uint8_t> v, int count, std::uint8_t arg = 0) {
+      for (int i = 0; i < count; ++i) v.insert(v.end(), {5, arg});
+      return v;
+    };
+    driver_seed("sync-md-stream", 0, scans(bring_up(true), 8));
+    driver_seed("nosync-me-stream", 1 | 2, scans(bring_up(false), 8));
+    driver_seed("short-range-rear", 2 | 4 | 8, scans(bring_up(false), 4));
+    // Bad sums until the rejection fault, a stall, then the recovery ladder.
+    std::vector<std::uint8_t> faults = scans(scans(bring_up(false), 2), 8, 200);
+    faults.insert(faults.end(), {6, 80, 4, 0, 4, 0, 4, 0, 4, 0, 4, 0, 4, 0});
+    driver_seed("rejects-stall-recover", 2, scans(faults, 3));
+    // QT answered 0E (left in time-adjust mode), TM2, QT again.
+    driver_seed("qt-0e-tm2", 2, scans({4, 160, 4, 0, 4, 0, 4, 0, 4, 0, 4, 0, 4, 0, 4, 0}, 2));
+    // Unplugged while streaming, reopened after the backoff, a failed open.
+    std::vector<std::uint8_t> unplug = scans(bring_up(false), 2);
+    unplug.insert(unplug.end(), {7, 0, 6, 20, 7, 4, 6, 40, 6, 80});
+    unplug = scans(unplug, 0);
+    const std::vector<std::uint8_t> again = bring_up(false);
+    unplug.insert(unplug.end(), again.begin(), again.end());
+    driver_seed("unplug-reopen", 2, scans(unplug, 2));
+    // A streaming error status (hardware fault 50), then the timeout path.
+    std::vector<std::uint8_t> status = scans(bring_up(false), 2);
+    status.insert(status.end(), {6, 250, 6, 250});
+    driver_seed("timeout-after-stream", 2, status);
+    // The sensor's side as raw bytes only (op 0, arg = length - 1), no sync.
+    std::string raw;
+    auto raw_reply = [&](std::size_t len) { raw.append(buf.data(), len); };
+    raw_reply(encode_reply("QT", "00", nullptr, 0, buf.data(), buf.size()));
+    raw_reply(encode_vv_reply("VV", VersionInfo{}, buf.data(), buf.size()));
+    raw_reply(encode_pp_reply("PP", SensorParameters{}, buf.data(), buf.size()));
+    raw_reply(encode_ii_reply("II", SensorState{}, buf.data(), buf.size()));
+    raw_reply(encode_reply("BM", "00", nullptr, 0, buf.data(), buf.size()));
+    // The short step range (options bit 3): the driver asks for steps 500..580.
+    raw_reply(encode_reply("MD0500058001000", "00", nullptr, 0, buf.data(), buf.size()));
+    const std::string_view short_echo = scan_echo("MD0500058001000", 0, echo.data(), echo.size());
+    for (std::uint32_t t = 100; t < 200; t += 25) {
+      raw_reply(encode_scan_reply(short_echo, "99", t, r.data() + 500, 81, 3, nullptr, buf.data(),
+                                  buf.size()));
+    }
+    std::vector<std::uint8_t> raw_ops;
+    for (std::size_t at = 0; at < raw.size(); at += 200) {
+      const std::size_t len = std::min<std::size_t>(200, raw.size() - at);
+      raw_ops.push_back(0);
+      raw_ops.push_back(static_cast<std::uint8_t>(len - 1));
+      raw_ops.insert(raw_ops.end(), raw.begin() + static_cast<std::ptrdiff_t>(at),
+                     raw.begin() + static_cast<std::ptrdiff_t>(at + len));
+    }
+    driver_seed("raw-transcript", 2 | 8, raw_ops);
+  }
+
+  // Signed navigation (fuzz_nav_signed.cpp): per frame 8 bytes of description
+  // (flags, message, sysid, compid, link id, timestamp step lo/hi, payload
+  // length) and the payload, here the payloads of the project's own frames.
+  {
+    std::vector<std::uint8_t> frame(512);
+    auto payload = [&](std::size_t n) {  // the payload of the MAVLink 2 frame in `frame`
+      if (n < 12u + frame[1]) throw std::runtime_error("fuzz-make-seeds: a frame did not encode");
+      return std::vector<std::uint8_t>(frame.begin() + 10, frame.begin() + 10 + frame[1]);
+    };
+    slant::mavlink::Sender s(1, 1);
+    const auto attitude = payload(s.encode_attitude(frame.data(), frame.size(), 1000, 0.01f, -0.02f, 1.5f));
+    const auto quaternion = payload(s.encode_attitude_quaternion(frame.data(), frame.size(), 1020, {1.0f, 0.0f, 0.0f, 0.0f}));
+    const auto position = payload(s.encode_local_position_ned(frame.data(), frame.size(), 1040, 1.0f, 2.0f, -3.0f, 5.0f, 0.0f, 0.0f));
+    const auto heartbeat = payload(s.encode_heartbeat(frame.data(), frame.size(), slant::mavlink::Heartbeat{}));
+    // Message selectors of the target: 0 ATTITUDE, 1 ATTITUDE_QUATERNION,
+    // 2 LOCAL_POSITION_NED, 3 HEARTBEAT.
+    auto desc = [](std::vector<std::uint8_t>& v, std::uint8_t flags, std::uint8_t message,
+                   std::uint8_t link, std::uint16_t step, const std::vector<std::uint8_t>& p) {
+      v.insert(v.end(), {flags, message, 1, 1, link, static_cast<std::uint8_t>(step & 0xFF),
+                         static_cast<std::uint8_t>(step >> 8), static_cast<std::uint8_t>(p.size())});
+      v.insert(v.end(), p.begin(), p.end());
+    };
+    auto nav = [&](const std::string& name, const std::vector<std::uint8_t>& v) {
+      write(out / "nav_signed" / name, v.data(), v.size());
+    };
+    std::vector<std::uint8_t> v;
+    desc(v, 1, 0, 0, 100, attitude);
+    desc(v, 1, 2, 0, 100, position);
+    desc(v, 1, 1, 0, 100, quaternion);
+    nav("signed-stream", v);
+    v.clear();
+    desc(v, 0, 0, 0, 100, attitude);
+    desc(v, 0, 2, 0, 100, position);
+    desc(v, 1, 3, 0, 100, heartbeat);
+    nav("signed-one-datagram", v);
+    v.clear();
+    desc(v, 1, 0, 0, 100, attitude);
+    desc(v, 1, 0, 0, 0, attitude);    // the same timestamp again: a replay
+    desc(v, 1 | 16, 0, 0, 50, attitude);  // older
+    nav("replay", v);
+    v.clear();
+    desc(v, 1 | 2, 0, 0, 100, attitude);  // another key
+    desc(v, 1 | 4, 0, 0, 100, attitude);  // unsigned
+    desc(v, 1 | 8, 0, 0, 100, attitude);  // MAVLink 1
+    desc(v, 1, 0, 0, 100, attitude);
+    nav("refused-then-good", v);
+    v.clear();
+    for (std::uint8_t link = 0; link < 18; ++link) desc(v, 1, 3, link, 10, heartbeat);  // > 16 streams
+    nav("many-streams", v);
+    v.clear();
+    desc(v, 1, 0, 0, 100, attitude);
+    desc(v, 1 | 64, 0, 1, 30000, attitude);       // a second link, 77 s ahead
+    desc(v, 1 | 16 | 64, 0, 2, 25000, attitude);  // a new stream 64 s behind it: refused
+    nav("old-new-stream", v);
+  }
 
   // .slog: a short recording with a record of every channel.
   {
