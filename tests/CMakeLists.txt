@@ -175,6 +175,10 @@ foreach(mode serial udp pose-from)
     set_tests_properties(slantd_autopilot_${mode} PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
   endif()
 endforeach()
+# A recording cut short (truncated, torn page, unwritten sector; slantd killed
+# with SIGKILL): every whole record comes back, at most fsync_interval_s is lost.
+slant_test(test_power_cut LIBS slant::slog)
+add_dependencies(test_power_cut slantd slant-emulator)
 # Exit codes and one-line messages of cli.md.
 function(slantd_cli_test name expected_rc expected_text)
   add_test(NAME slantd_cli:${name}

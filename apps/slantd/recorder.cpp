@@ -18,6 +18,17 @@ std::size_t ring_bytes(std::size_t records) {
 }
 constexpr std::int64_t kMetaWaitNs = 3'000'000'000;  // how long to wait for the PP answer
 constexpr std::int64_t kHoldBackNs = 200'000'000;    // see drain()
+constexpr std::int64_t kPauseNs = 20'000'000;        // between two drains
+// A record waits in its queue at most the hold-back plus one pause before it
+// reaches the kernel: a quarter of the sync interval at most, so that what a
+// killed daemon loses stays well within fsync_interval_s, as what a power cut
+// loses does.
+std::int64_t hold_back_ns(std::int64_t fsync_interval_ns) {
+  return std::clamp<std::int64_t>(fsync_interval_ns / 5, 0, kHoldBackNs);
+}
+std::int64_t pause_ns(std::int64_t fsync_interval_ns) {
+  return std::clamp<std::int64_t>(fsync_interval_ns / 20, 1'000'000, kPauseNs);
+}
 }  // namespace
 
 Recorder::Recorder(std::string path, std::int64_t fsync_interval_ns, std::size_t queue_records)
@@ -71,7 +82,7 @@ void Recorder::run() {
       if (!s.ok()) counters_.write_errors.fetch_add(1);
     }
     if (stopping) break;
-    const timespec pause{0, 20'000'000};  // 50 times a second is plenty for a disk
+    const timespec pause{0, static_cast<long>(pause_ns(fsync_interval_ns_))};  // 50/s: plenty for a disk
     ::nanosleep(&pause, nullptr);
   }
   if (opened) {
@@ -85,12 +96,14 @@ void Recorder::run() {
 
 // Writes queued records oldest first across both queues. Each queue is in
 // time order (its producer stamps a record just before it queues it), so
-// holding back the last kHoldBackNs lets a record stamped a moment earlier on
-// the other thread, and queued a moment later, still go first: the file is in
-// time order across channels. Without `everything`, at most what was queued
-// when it began (so stop_ is seen).
+// holding back the last 200 ms (less with a sync interval under 1 s, see
+// hold_back_ns) lets a record stamped a moment earlier on the other thread, and
+// queued a moment later, still go first: the file is in time order across
+// channels. Without `everything`, at most what was queued when it began (so
+// stop_ is seen).
 bool Recorder::drain(bool everything) {
-  const std::int64_t write_before = everything ? INT64_MAX : monotonic_now_ns() - kHoldBackNs;
+  const std::int64_t write_before =
+      everything ? INT64_MAX : monotonic_now_ns() - hold_back_ns(fsync_interval_ns_);
   std::size_t budget = everything ? SIZE_MAX : loop_.records() + scanner_.records();
   while (budget-- > 0) {
     RecordRing::Header a{}, b{};
