@@ -126,6 +126,15 @@ sanitize-thread: deps
 	ctest --preset tsan -j $(JOBS)
 # --- end embedded
 
+# Soak: slantd --sim for SOAK_SECONDS (600) with every emulator fault cycling, the
+# cores loaded (stress-ng) and cyclictest beside it; prints a table (tools/soak/run.py).
+SOAK_PACKAGES := stress-ng rt-tests
+soak-deps: deps
+	$(call apt_install,soak-deps,$(SOAK_PACKAGES))
+soak: soak-deps
+	cmake --build $(BUILD) --target slantd slant-emulator -j $(JOBS)
+	$(VENV)/bin/python tools/soak/run.py --bin $(BUILD)/bin
+
 # The evaluation against the paper, both modes -> docs/evaluation/ (tools/eval/run.py --help).
 .PHONY: eval
 eval: build
