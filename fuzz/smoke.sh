@@ -8,7 +8,7 @@ set -euo pipefail
 build=${1:-build-fuzz}
 here=$(cd "$(dirname "$0")" && pwd)
 seconds=${FUZZ_SECONDS:-20}
-targets=${FUZZ_TARGETS:-scip_parser nav_decoder slog_reader scenario config}
+targets=${FUZZ_TARGETS:-scip_parser scip_driver nav_decoder nav_signed slog_reader scenario config}
 mkdir -p "$build/fuzz-artifacts"
 failed=0
 for t in $targets; do
