@@ -15,6 +15,10 @@
 //     7         a link event: the next read hangs up / resets / fails, the next
 //               write fails, the next open fails or is still in progress
 //
+// At most kMaxBytesPerInput arrive per input (about 28 full scans): beyond
+// that an input only repeats what shorter ones do, at a cost per execution that
+// grew with the corpus (a 1000-byte input streamed over a megabyte).
+//
 // Checks: a scan comes out only while streaming, stamped, within its buffer;
 // counters agree with what the listener saw; every event is one terminated
 // line; no heap allocation inside poll() while streaming (the per-scan path).
@@ -41,6 +45,7 @@ namespace {
 
 // Every heap block allocated (malloc, new), seen through the sanitizer's hook.
 long g_allocations = 0;
+constexpr std::size_t kMaxBytesPerInput = 96 * 1024;
 void count_malloc(const volatile void*, std::size_t) { ++g_allocations; }
 
 // The driver stamps with a plain function: a counter that moves 1 ms per
@@ -126,6 +131,12 @@ class MemoryTransport final : public slant::hokuyo::Transport {
     rx_len_ += n;
   }
   std::string_view last_command() const { return {last_.data(), last_len_}; }
+  void reset() {
+    open_ = connecting_ = fail_write_ = fail_open_ = connect_pending_ = false;
+    read_error_ = IoStatus::kOk;
+    rx_len_ = rx_at_ = line_len_ = last_len_ = 0;
+    commands_ = 0;
+  }
 
   IoStatus read_error_ = IoStatus::kOk;
   bool fail_write_ = false;
@@ -136,11 +147,30 @@ class MemoryTransport final : public slant::hokuyo::Transport {
   std::string name_ = "memory link";
   bool open_ = false;
   bool connecting_ = false;
-  std::array<char, 1 << 16> rx_{};
+  std::array<char, 1 << 16> rx_;  // holds only what arrive() put there
   std::size_t rx_len_ = 0, rx_at_ = 0;
   std::array<char, 40> line_{}, last_{};
   std::size_t line_len_ = 0, last_len_ = 0;
   std::uint64_t commands_ = 0;
+};
+
+// What the driver owns: a handle on the one MemoryTransport, which lives for
+// the whole run (a fresh 64 KiB buffer per input cost page faults and a
+// memset on every execution).
+class LinkHandle final : public slant::hokuyo::Transport {
+ public:
+  explicit LinkHandle(MemoryTransport& link) : link_(link) {}
+  IoResult open() override { return link_.open(); }
+  IoResult finish_open() override { return link_.finish_open(); }
+  void close() override { link_.close(); }
+  bool is_open() const override { return link_.is_open(); }
+  IoResult read(char* buf, std::size_t cap) override { return link_.read(buf, cap); }
+  IoResult write(const char* data, std::size_t n) override { return link_.write(data, n); }
+  int fd() const override { return link_.fd(); }
+  const std::string& name() const override { return link_.name(); }
+
+ private:
+  MemoryTransport& link_;
 };
 
 class CheckingListener final : public slant::hokuyo::DriverListener {
@@ -249,10 +279,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   cfg.clock = &fake_clock;
   cfg.max_block_ns = 0;  // as the daemon runs it
+  // Each clock-sync poll waits this long for its answer, 1 ms per clock reading
+  // (fake_clock): 4 readings instead of the default 20, the same code path.
+  cfg.sync_block_ns = 4'000'000;
   g_now_ns = 1'000'000'000;
 
-  auto owned = std::make_unique<MemoryTransport>();
-  MemoryTransport& link = *owned;
+  static MemoryTransport link;
+  link.reset();
+  auto owned = std::make_unique<LinkHandle>(link);
   const HokuyoDriver* watched = nullptr;
   CheckingListener listener(watched);
   HokuyoDriver driver(std::move(owned), cfg, listener);
@@ -263,7 +297,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::size_t at = 1;
   auto next = [&]() -> std::uint8_t { return at < size ? data[at++] : 0; };
   driver.poll(g_now_ns);
-  while (at < size) {
+  std::size_t fed = 0;  // bytes arrived so far (kMaxBytesPerInput)
+  while (at < size && fed < kMaxBytesPerInput) {
     const std::uint8_t op = next() % 8;
     const std::uint8_t arg = next();
     char* out = sensor.buf.data();
@@ -272,6 +307,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       case 0: case 1: case 2: case 3: {
         const std::size_t n = std::min<std::size_t>(std::size_t{arg} + 1, size - at);
         link.arrive(reinterpret_cast<const char*>(data) + at, n);
+        fed += n;
         at += n;
         break;
       }
@@ -298,6 +334,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           n = encode_reply(cmd, status, nullptr, 0, out, cap);
         }
         link.arrive(out, n);
+        fed += n;
         break;
       }
       case 5: {
@@ -316,6 +353,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         std::memcpy(out, scan.data(), scan.size());
         if (arg >= 128) out[(std::size_t{arg} * 131 + at) % scan.size()] ^= 0x20;
         link.arrive(out, scan.size());
+        fed += scan.size();
         break;
       }
       case 6:

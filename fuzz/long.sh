@@ -8,7 +8,7 @@
 #        FUZZ_TARGETS       the targets (all seven)
 #        FUZZ_LONG_MERGE    1 (default): merge what the run found into the
 #                           checked-in corpus fuzz/corpus/<target>/ (libFuzzer
-#                           -merge=1: only inputs that add coverage are added)
+#                           -merge=1 on edges: only inputs that reach new code)
 # Starts from the checked-in corpus; new inputs go to BUILD_DIR/fuzz-long/<t>/,
 # reproducers and logs to BUILD_DIR/fuzz-long/. Prints a table (markdown) of
 # executions, coverage (libFuzzer's cov = edges, ft = features) and corpus
@@ -29,7 +29,7 @@ mkdir -p "$out"
 max_len() {
   case $1 in
     scip_parser) echo 8192 ;;   # two full 1081-step scans with intensity, and a chunk byte
-    scip_driver) echo 2048 ;;   # a bring-up with clock sync is ~40 bytes; raw replies and short scans
+    scip_driver) echo 1200 ;;   # a bring-up with clock sync is ~40 bytes, the raw-transcript seed 1027
     nav_decoder) echo 2048 ;;   # one UDP datagram (MAVLink frames are at most 280 bytes)
     nav_signed) echo 512 ;;     # about a dozen described frames
     *) echo 4096 ;;             # a recording, a scenario or a configuration file
@@ -73,8 +73,10 @@ for t in $targets; do
   cov=$(echo "$last" | grep -o 'cov: [0-9]*' | awk '{print $2}')
   ft=$(echo "$last" | grep -o 'ft: [0-9]*' | awk '{print $2}')
   if [ "$merge" = 1 ] && [ "$result" = ok ]; then
-    # Adds to the checked-in corpus only the new inputs that cover more.
-    "$bin" -merge=1 -max_len="$(max_len "$t")" -rss_limit_mb=2048 "$corpus" "$work" \
+    # Adds to the checked-in corpus only the new inputs that reach code it does
+    # not reach: -use_counters=0 counts edges, not hit counts (which would add
+    # hundreds of files, ~0.7 MiB for the SCIP parser after 400 s).
+    "$bin" -merge=1 -use_counters=0 -max_len="$(max_len "$t")" -rss_limit_mb=2048 "$corpus" "$work" \
       > "$out/$t.merge.log" 2>&1 || { echo "fuzz-long $t: merge failed, see $out/$t.merge.log" >&2; failed=1; }
   fi
   after="$(corpus_files "$corpus") ($(corpus_kib "$corpus"))"

@@ -157,7 +157,7 @@ int main(int argc, char** argv) {
     // The short step range (options bit 3): the driver asks for steps 500..580.
     raw_reply(encode_reply("MD0500058001000", "00", nullptr, 0, buf.data(), buf.size()));
     const std::string_view short_echo = scan_echo("MD0500058001000", 0, echo.data(), echo.size());
-    for (std::uint32_t t = 100; t < 200; t += 25) {
+    for (std::uint32_t t = 100; t < 150; t += 25) {
       raw_reply(encode_scan_reply(short_echo, "99", t, r.data() + 500, 81, 3, nullptr, buf.data(),
                                   buf.size()));
     }
