@@ -106,7 +106,7 @@ fuzz: fuzz-deps
 	cmake --preset fuzz
 	cmake --build --preset fuzz -j $(JOBS) --target fuzz_all
 	./fuzz/smoke.sh build-fuzz
-# Every target for FUZZ_LONG_SECONDS (1800) or FUZZ_LONG_RUNS (1e7) executions,
+# Every target for FUZZ_LONG_RUNS (1e7) executions or FUZZ_LONG_SECONDS (7200),
 # whichever comes first, one at a time; what they find that covers more is
 # merged into fuzz/corpus/<target>/; prints a table (fuzz/long.sh).
 fuzz-long: fuzz-deps

@@ -2,7 +2,9 @@
 # Long run of every libFuzzer target, one after the other, one process each
 # (`make fuzz-long`).
 #   fuzz/long.sh [BUILD_DIR=build-fuzz]
-#   env: FUZZ_LONG_SECONDS  time cap per target (1800)
+#   env: FUZZ_LONG_SECONDS  time cap per target (7200; on the 2-core development VM
+#                           the SCIP driver needs 70 min or more for 1e7, the
+#                           others 9-35 min or more, see docs/robustness.md)
 #        FUZZ_LONG_RUNS     execution cap per target (10000000): a target stops
 #                           at whichever comes first
 #        FUZZ_TARGETS       the targets (all seven)
@@ -17,7 +19,7 @@
 set -euo pipefail
 build=${1:-build-fuzz}
 here=$(cd "$(dirname "$0")" && pwd)
-seconds=${FUZZ_LONG_SECONDS:-1800}
+seconds=${FUZZ_LONG_SECONDS:-7200}
 runs=${FUZZ_LONG_RUNS:-10000000}
 merge=${FUZZ_LONG_MERGE:-1}
 targets=${FUZZ_TARGETS:-scip_parser scip_driver nav_decoder nav_signed slog_reader scenario config}
@@ -37,7 +39,7 @@ max_len() {
 }
 
 corpus_files() { find "$1" -type f | wc -l; }
-corpus_kib() { du -sk "$1" | awk '{print $1}'; }
+corpus_kib() { du -sk --apparent-size "$1" | awk '{print $1}'; }
 
 table=$out/table.md
 {
