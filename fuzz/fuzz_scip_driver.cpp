@@ -5,7 +5,7 @@
 //
 //   byte 0      driver options: bit 0 intensity (ME), bit 1 no clock sync,
 //               bit 2 timestamp at the rear, bit 3 a short step range
-//   then ops    op byte, argument byte(s); the driver is polled after each:
+//   then ops    op byte (mod 8), argument byte; the driver is polled after each:
 //     0..3      raw: the next (arg + 1) input bytes arrive as one read
 //     4         the sensor's correct answer to the last command the driver
 //               sent (project encoder), status from arg (mostly the good one)
@@ -112,7 +112,6 @@ class MemoryTransport final : public slant::hokuyo::Transport {
         std::memcpy(last_.data(), line_.data(), line_len_);
         last_len_ = line_len_;
         line_len_ = 0;
-        ++commands_;
       } else if (line_len_ < line_.size()) {
         line_[line_len_++] = data[i];
       }
@@ -135,7 +134,6 @@ class MemoryTransport final : public slant::hokuyo::Transport {
     open_ = connecting_ = fail_write_ = fail_open_ = connect_pending_ = false;
     read_error_ = IoStatus::kOk;
     rx_len_ = rx_at_ = line_len_ = last_len_ = 0;
-    commands_ = 0;
   }
 
   IoStatus read_error_ = IoStatus::kOk;
@@ -151,7 +149,6 @@ class MemoryTransport final : public slant::hokuyo::Transport {
   std::size_t rx_len_ = 0, rx_at_ = 0;
   std::array<char, 40> line_{}, last_{};
   std::size_t line_len_ = 0, last_len_ = 0;
-  std::uint64_t commands_ = 0;
 };
 
 // What the driver owns: a handle on the one MemoryTransport, which lives for
@@ -226,8 +223,9 @@ struct Sensor {
   // Streamed scans, encoded once per echo and then only re-timed: encoding
   // 1081 steps per scan was most of the time per input, and it is the
   // harness's work, not the driver's.
+  static constexpr std::size_t kEchoCapacity = 64;
   struct CachedScan {
-    std::array<char, 64> echo{};
+    std::array<char, kEchoCapacity> echo{};
     std::size_t echo_len = 0;
     std::array<char, 8192> bytes{};
     std::size_t n = 0;
@@ -242,7 +240,7 @@ struct Sensor {
       if (c.n > 0 && std::string_view(c.echo.data(), c.echo_len) == echo) hit = &c;
     }
     if (hit == nullptr) {
-      if (echo.size() > hit_capacity()) return {};
+      if (echo.size() > kEchoCapacity) return {};
       hit = &cache[cache_next++ % cache.size()];
       std::memcpy(hit->echo.data(), echo.data(), echo.size());
       hit->echo_len = echo.size();
@@ -257,7 +255,6 @@ struct Sensor {
     t[4] = slant::hokuyo::sum_char(std::string_view(t, 4));
     return {hit->bytes.data(), hit->n};
   }
-  static constexpr std::size_t hit_capacity() { return 64; }
 };
 
 }  // namespace

@@ -39,7 +39,7 @@ max_len() {
 }
 
 corpus_files() { find "$1" -type f | wc -l; }
-corpus_kib() { du -sk --apparent-size "$1" | awk '{print $1}'; }
+corpus_kib() { find "$1" -type f -printf '%s\n' | awk '{s += $1} END {printf "%.1f", s / 1024}'; }
 
 table=$out/table.md
 {
