@@ -93,7 +93,7 @@ std::string config_file(const Work& w, double fsync_interval_s) {
   return p.string();
 }
 
-// A whole recording of slantd --sim (4 s, stopped by --duration), made once.
+// A whole recording of slantd --sim (6 s, stopped by --duration), made once per test process.
 const std::vector<std::uint8_t>& uncut_recording(std::vector<Rec>& records) {
   static std::vector<std::uint8_t> bytes;
   static std::vector<Rec> recs;
@@ -102,7 +102,7 @@ const std::vector<std::uint8_t>& uncut_recording(std::vector<Rec>& records) {
     const fs::path slog = w.dir / "uncut.slog";
     fs::remove(slog);
     const auto run = slant::test::run_program(
-        kBin + "/slantd", "--sim '" + kScenario + "' --duration 4 --quiet --record '" +
+        kBin + "/slantd", "--sim '" + kScenario + "' --duration 6 --quiet --record '" +
                               slog.string() + "' --config '" + config_file(w, 1.0) + "'",
         (w.dir / "uncut").string());
     INFO(run.err);
@@ -114,7 +114,7 @@ const std::vector<std::uint8_t>& uncut_recording(std::vector<Rec>& records) {
     REQUIRE(st.ok);
     recs = read_all(reader);
     REQUIRE(reader.damage().empty());
-    REQUIRE(recs.size() > 300);  // 4 s: scans at 40 Hz, navigation at 50+ Hz, outputs
+    REQUIRE(recs.size() > 300);  // scans at 40 Hz, navigation at 50+ Hz, outputs
   }
   records = recs;
   return bytes;
