@@ -275,6 +275,18 @@ TEST_CASE("slantd --sim --record killed with SIGKILL loses at most fsync_interva
   REQUIRE(::waitpid(pid, &status, 0) == pid);
   REQUIRE(WIFSIGNALED(status));
   REQUIRE(WTERMSIG(status) == SIGKILL);
+  // A killed slantd leaves the emulator's pseudo-terminal directory behind
+  // (the emulator itself gets SIGTERM as its parent dies): remove it.
+  {
+    const std::string text = slant::test::read_text(log);
+    const std::size_t at = text.find("/slantd-sim-");
+    if (at != std::string::npos) {
+      const std::size_t begin = text.rfind(' ', at) + 1, end = text.find('/', at + 1);
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      std::error_code ec;
+      fs::remove_all(text.substr(begin, end - begin), ec);
+    }
+  }
 
   Reader reader;
   const auto st = reader.open(slog.string());
