@@ -10,7 +10,7 @@ APT_PACKAGES := build-essential cmake ninja-build pkg-config git \
   libbenchmark-dev python3 python3-venv rt-tests
 
 .PHONY: deps build test demo clean install cross-deps cross-test cross-test-aarch64 cross-test-armhf \
-  bench bench-deps fuzz fuzz-deps sanitize sanitize-thread
+  bench bench-deps fuzz fuzz-long fuzz-deps sanitize sanitize-thread soak soak-deps
 
 # Installs the Debian packages of $(2) that are missing (idempotent; dpkg-query,
 # not dpkg -s: with the cross architectures added, `dpkg -s zlib1g-dev` fails as
@@ -106,6 +106,13 @@ fuzz: fuzz-deps
 	cmake --preset fuzz
 	cmake --build --preset fuzz -j $(JOBS) --target fuzz_all
 	./fuzz/smoke.sh build-fuzz
+# Every target for FUZZ_LONG_RUNS (1e7) executions or FUZZ_LONG_SECONDS (7200),
+# whichever comes first, one at a time; what they find that covers more is
+# merged into fuzz/corpus/<target>/; prints a table (fuzz/long.sh).
+fuzz-long: fuzz-deps
+	cmake --preset fuzz
+	cmake --build --preset fuzz -j $(JOBS) --target fuzz_all
+	./fuzz/long.sh build-fuzz
 
 # The whole ctest suite under AddressSanitizer + UndefinedBehaviorSanitizer (build-asan/),
 # and under ThreadSanitizer (build-tsan/).
@@ -118,6 +125,15 @@ sanitize-thread: deps
 	cmake --build --preset tsan -j $(JOBS)
 	ctest --preset tsan -j $(JOBS)
 # --- end embedded
+
+# Soak: slantd --sim for SOAK_SECONDS (600) with every emulator fault cycling, the
+# cores loaded (stress-ng) and cyclictest beside it; prints a table (tools/soak/run.py).
+SOAK_PACKAGES := stress-ng rt-tests
+soak-deps: deps
+	$(call apt_install,soak-deps,$(SOAK_PACKAGES))
+soak: soak-deps
+	cmake --build $(BUILD) --target slantd slant-emulator -j $(JOBS)
+	$(VENV)/bin/python tools/soak/run.py --bin $(BUILD)/bin
 
 # The evaluation against the paper, both modes -> docs/evaluation/ (tools/eval/run.py --help).
 .PHONY: eval

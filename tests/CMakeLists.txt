@@ -175,6 +175,10 @@ foreach(mode serial udp pose-from)
     set_tests_properties(slantd_autopilot_${mode} PROPERTIES ENVIRONMENT "${SLANTD_TEST_ENVIRONMENT}")
   endif()
 endforeach()
+# A recording cut short (truncated, torn page, unwritten sector; slantd killed
+# with SIGKILL): every whole record comes back, at most fsync_interval_s is lost.
+slant_test(test_power_cut LIBS slant::slog)
+add_dependencies(test_power_cut slantd slant-emulator)
 # Exit codes and one-line messages of cli.md.
 # The fault matrix, short (tools/faults/run_matrix.py --quick): byte errors at
 # 1e-3 and 1e-4, an unplug, a sensor reboot, each against the real emulator and
