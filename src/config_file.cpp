@@ -354,6 +354,23 @@ void apply_recording_meta(std::string_view meta_toml, const std::string& name, M
   }
 }
 
+bool load_config_for_recording(std::string_view meta_toml, const std::string& recording_name,
+                               const std::string& config_path, Config& config) {
+  config = Config{};
+  apply_recording_meta(meta_toml, recording_name, config.pipeline.mount);
+  if (config_path.empty()) return false;
+  const Mount recorded = config.pipeline.mount;
+  config = load_config(config_path);
+  const Mount defaults;
+  const Mount& m = config.pipeline.mount;
+  if (m.kappa_rad == defaults.kappa_rad && m.roll_rad == defaults.roll_rad &&
+      m.lever_arm_body == defaults.lever_arm_body && m.upside_down == defaults.upside_down) {
+    config.pipeline.mount = recorded;  // the file says nothing of the mount: the recording knows it
+    return false;
+  }
+  return true;
+}
+
 std::string to_toml(const Config& c) {
   const PipelineConfig& p = c.pipeline;
   std::ostringstream o;

@@ -1,5 +1,10 @@
 #include <catch2/catch.hpp>
 
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <unistd.h>
+
 #include "slant/config_file.hpp"
 
 using namespace slant;
@@ -82,6 +87,33 @@ TEST_CASE("recording meta sets the mount and ignores keys it does not know") {
                        "upside_down = false\nfuture_key = 3\n[software]\nversion = \"x\"\n", "f.slog", m);
   CHECK(m.kappa_rad * kRadToDeg == Approx(6.0));
   CHECK(m.lever_arm_body.z() == Approx(0.1));
+}
+
+TEST_CASE("a recording's configuration: its meta mount, a file over it that wins only where it sets one") {
+  char dir[] = "/tmp/slant-config-XXXXXX";
+  REQUIRE(mkdtemp(dir) != nullptr);
+  const auto write = [&](const char* name, const char* text) {
+    const std::string path = std::string(dir) + "/" + name;
+    std::FILE* f = std::fopen(path.c_str(), "w");
+    REQUIRE(f != nullptr);
+    std::fputs(text, f);
+    std::fclose(f);
+    return path;
+  };
+  const std::string meta = "[mount]\nkappa_deg = 6.0\n";
+  Config c;
+  CHECK_FALSE(load_config_for_recording(meta, "f.slog", "", c));
+  CHECK(c.pipeline.mount.kappa_rad * kRadToDeg == Approx(6.0));
+  const std::string no_mount = write("no-mount.toml", "[height]\nmethod = \"paper\"\n");
+  CHECK_FALSE(load_config_for_recording(meta, "f.slog", no_mount, c));
+  CHECK(c.pipeline.mount.kappa_rad * kRadToDeg == Approx(6.0));  // from the recording
+  CHECK(c.pipeline.height_method == HeightMethod::kPaper);       // from the file
+  const std::string mount = write("mount.toml", "[mount]\nkappa_deg = 14.0\n");
+  CHECK(load_config_for_recording(meta, "f.slog", mount, c));
+  CHECK(c.pipeline.mount.kappa_rad * kRadToDeg == Approx(14.0));
+  std::remove(no_mount.c_str());
+  std::remove(mount.c_str());
+  rmdir(dir);
 }
 
 TEST_CASE("the [prefilter] table sets the scan pre-filter and prints back") {

@@ -218,21 +218,7 @@ int main(int argc, char** argv) {
   }
   slant::Config config;
   try {
-    slant::apply_recording_meta(reader.meta(), log_path, config.pipeline.mount);
-    if (!config_path.empty()) {
-      const slant::Config file = slant::load_config(config_path);
-      const slant::Mount recorded = config.pipeline.mount;
-      config = file;
-      // The recording knows how the scanner was mounted; a file overrides it
-      // only where it says so.
-      slant::Config defaults;
-      if (file.pipeline.mount.kappa_rad == defaults.pipeline.mount.kappa_rad &&
-          file.pipeline.mount.roll_rad == defaults.pipeline.mount.roll_rad &&
-          file.pipeline.mount.lever_arm_body == defaults.pipeline.mount.lever_arm_body &&
-          file.pipeline.mount.upside_down == defaults.pipeline.mount.upside_down) {
-        config.pipeline.mount = recorded;
-      }
-    }
+    slant::load_config_for_recording(reader.meta(), log_path, config_path, config);
   } catch (const slant::ConfigError& e) {
     std::fprintf(stderr, "slant-replay: %s\n", e.what());
     return 1;

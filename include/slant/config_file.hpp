@@ -80,6 +80,12 @@ void apply_config(std::string_view toml_text, const std::string& name, Config& c
 // Applies a recording's [mount] (and [sensor]) meta table; unknown keys there
 // are ignored, as slog.md asks of readers. Throws ConfigError on wrong types.
 void apply_recording_meta(std::string_view meta_toml, const std::string& name, Mount& mount);
+// The configuration to replay a recording with: the defaults, the
+// recording's meta [mount], then the file at config_path (none if empty)
+// over them, whose [mount] wins only where it sets one. Returns whether the
+// mount came from the file. Throws ConfigError.
+bool load_config_for_recording(std::string_view meta_toml, const std::string& recording_name,
+                               const std::string& config_path, Config& config);
 // The effective configuration as a TOML text that load_config reads back.
 std::string to_toml(const Config& config);
 

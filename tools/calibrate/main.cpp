@@ -17,13 +17,6 @@ namespace {
 
 constexpr int kMaxProblemLines = 20;
 
-bool mount_is_default(const slant::Config& c) {
-  const slant::Mount defaults;
-  const slant::Mount& m = c.pipeline.mount;
-  return m.kappa_rad == defaults.kappa_rad && m.roll_rad == defaults.roll_rad &&
-         m.lever_arm_body == defaults.lever_arm_body && m.upside_down == defaults.upside_down;
-}
-
 slant::calibrate::GroundModel ground_model(const std::string& name) {
   using slant::calibrate::GroundModel;
   if (name == "level") return GroundModel::kLevel;
@@ -100,18 +93,10 @@ int main(int argc, char** argv) {
   slant::Config config;
   std::string mount_source = "the recording's meta [mount]";
   try {
-    slant::apply_recording_meta(reader.meta(), log_path, config.pipeline.mount);
-    if (!config_path.empty()) {
-      const slant::Config file = slant::load_config(config_path);
-      const slant::Mount recorded = config.pipeline.mount;
-      config = file;
-      if (mount_is_default(file)) {
-        config.pipeline.mount = recorded;
-        mount_source = "the recording's meta [mount] (" + config_path + " sets none)";
-      } else {
-        mount_source = config_path;
-      }
-    }
+    if (slant::load_config_for_recording(reader.meta(), log_path, config_path, config))
+      mount_source = config_path;
+    else if (!config_path.empty())
+      mount_source = "the recording's meta [mount] (" + config_path + " sets none)";
   } catch (const slant::ConfigError& e) {
     std::fprintf(stderr, "slant-calibrate: %s\n", e.what());
     return 1;

@@ -45,7 +45,7 @@ bool hung_up(int fd) {
 }  // namespace
 
 SerialTransport::SerialTransport(std::string device)
-    : device_(std::move(device)), name_("serial " + device_) {}
+    : DescriptorTransport("serial " + device), device_(std::move(device)) {}
 
 SerialTransport::~SerialTransport() { close(); }
 
@@ -127,7 +127,7 @@ IoResult SerialTransport::write(const char* data, std::size_t n) {
 }
 
 TcpTransport::TcpTransport(std::string host, std::uint16_t port)
-    : host_(std::move(host)), port_(port), name_("tcp " + host_ + ":" + std::to_string(port)) {}
+    : DescriptorTransport("tcp " + host + ":" + std::to_string(port)), host_(std::move(host)), port_(port) {}
 
 TcpTransport::~TcpTransport() { close(); }
 

@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <utility>
 
 namespace slant::hokuyo {
 
@@ -42,27 +43,35 @@ class Transport {
   virtual const std::string& name() const = 0;
 };
 
+// A link on a file descriptor, named for messages.
+class DescriptorTransport : public Transport {
+ public:
+  bool is_open() const override { return fd_ >= 0; }
+  int fd() const override { return fd_; }
+  const std::string& name() const override { return name_; }
+
+ protected:
+  explicit DescriptorTransport(std::string name) : name_(std::move(name)) {}
+  std::string name_;
+  int fd_ = -1;
+};
+
 // Raw tty: CS8, CLOCAL, CREAD, no echo, not canonical, O_NONBLOCK, TIOCEXCL and
 // flock(LOCK_EX) so no second program talks to the sensor at the same time.
-class SerialTransport final : public Transport {
+class SerialTransport final : public DescriptorTransport {
  public:
   explicit SerialTransport(std::string device);
   ~SerialTransport() override;
   IoResult open() override;
   void close() override;
-  bool is_open() const override { return fd_ >= 0; }
   IoResult read(char* buf, std::size_t cap) override;
   IoResult write(const char* data, std::size_t n) override;
-  int fd() const override { return fd_; }
-  const std::string& name() const override { return name_; }
 
  private:
   std::string device_;
-  std::string name_;
-  int fd_ = -1;
 };
 
-class TcpTransport final : public Transport {
+class TcpTransport final : public DescriptorTransport {
  public:
   // host: numeric IPv4/IPv6 address or a name (resolved when opening).
   TcpTransport(std::string host, std::uint16_t port);
@@ -70,17 +79,12 @@ class TcpTransport final : public Transport {
   IoResult open() override;
   IoResult finish_open() override;
   void close() override;
-  bool is_open() const override { return fd_ >= 0; }
   IoResult read(char* buf, std::size_t cap) override;
   IoResult write(const char* data, std::size_t n) override;
-  int fd() const override { return fd_; }
-  const std::string& name() const override { return name_; }
 
  private:
   std::string host_;
   std::uint16_t port_;
-  std::string name_;
-  int fd_ = -1;
   bool connecting_ = false;
 };
 
