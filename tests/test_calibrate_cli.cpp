@@ -81,6 +81,11 @@ void check_loads(const std::string& text, double kappa_deg, std::optional<double
 Run calibrate(const std::string& slog, const std::string& args, const std::string& tag) {
   return run(kCalibrate, "'" + slog + "' " + args, tag);
 }
+// The mount alone: the time offset's search reads the flight 13 more times
+// and has cases of its own.
+Run calibrate_mount(const std::string& slog, const std::string& args, const std::string& tag) {
+  return calibrate(slog, "--no-time-offset " + args, tag);
+}
 std::string wrong(const std::string& tag) {
   return "--config '" + wrong_config(tag, 10.5, 1.0) + "'";
 }
@@ -207,7 +212,7 @@ TEST_CASE("slant-calibrate: level flight without sway: the time offset is not ob
 TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (true 12 / 0): "
           "both within 0.1 deg") {
   const std::string slog = record("scenarios/calib-flat.toml", "flat");
-  const Run r = calibrate(slog, wrong("flat"), "flat");
+  const Run r = calibrate_mount(slog, wrong("flat"), "flat");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   CHECK(r.err.empty());
@@ -235,7 +240,7 @@ TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (tr
 TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta) "
           "the corrections are ~0") {
   const std::string slog = record("scenarios/calib-flat.toml", "true");
-  const Run r = calibrate(slog, "", "true");
+  const Run r = calibrate_mount(slog, "", "true");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   CHECK(has(r.out, "configured mount from the recording's meta [mount]"));
@@ -252,7 +257,7 @@ TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta
   SECTION("a --config without [mount] keeps the recording's mount") {
     const std::string cfg = kOut + "true_nomount.toml";
     write_text(cfg, "[boxes]\n");
-    const Run c = calibrate(slog, "--config '" + cfg + "'", "true_nomount");
+    const Run c = calibrate_mount(slog, "--config '" + cfg + "'", "true_nomount");
     INFO(c.out << c.err);
     REQUIRE(c.code == 0);
     const auto k2 = estimate(c.out, "kappa_deg");
@@ -265,7 +270,7 @@ TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta
 TEST_CASE("slant-calibrate: level flight at one height: the lever arm and kappa are "
           "not observable") {
   const std::string slog = record("scenarios/calib-level.toml", "level");
-  const Run r = calibrate(slog, wrong("level"), "level");
+  const Run r = calibrate_mount(slog, wrong("level"), "level");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   CHECK(has(r.out, "# lever_arm_m z not estimated: not observable in this flight"));
@@ -285,7 +290,7 @@ TEST_CASE("slant-calibrate: level flight at one height: the lever arm and kappa 
 TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): "
           "slope, kappa and roll") {
   const std::string slog = record("scenarios/calib-sloped.toml", "sloped");
-  const Run r = calibrate(slog, wrong("sloped"), "sloped");
+  const Run r = calibrate_mount(slog, wrong("sloped"), "sloped");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
@@ -300,7 +305,7 @@ TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): "
   CHECK(std::abs(std::stod(m[1]) - 2.0) < 4.0 * std::stod(m[2]));
 
   SECTION("--ground level over sloped ground: the returns do not lie on one level plane") {
-    const Run l = calibrate(slog, "--ground level " + wrong("sloped"), "sloped_level");
+    const Run l = calibrate_mount(slog, "--ground level " + wrong("sloped"), "sloped_level");
     INFO(l.out << l.err);
     REQUIRE(l.code == 0);
     CHECK(has(l.out, "level toward east (--ground level)"));
@@ -310,9 +315,9 @@ TEST_CASE("slant-calibrate: calib-sloped (2 deg cross slope, out and back): "
 
 TEST_CASE("slant-calibrate: calibration-flat (kappa 13.5) with the eval's "
           "wrong mount (12.0 / 1.0)") {
-  const std::string slog = record("scenarios/calibration-flat.toml", "issue7");
+  const std::string slog = record("scenarios/calibration-flat.toml", "eval_mount");
   const std::string config = kSource + "tools/eval/calibration-wrong-mount.toml";
-  const Run r = calibrate(slog, "--config '" + config + "'", "issue7");
+  const Run r = calibrate_mount(slog, "--config '" + config + "'", "eval_mount");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   const auto kappa = estimate(r.out, "kappa_deg"), roll = estimate(r.out, "roll_deg");
@@ -338,7 +343,7 @@ TEST_CASE("slant-calibrate: a damaged recording: one line per damage, the estima
   for (std::size_t at : {bytes.size() / 3, bytes.size() * 2 / 3})
     for (std::size_t i = 0; i < 200; ++i) bytes[at + i] = 'U';
   write_text(slog, bytes);
-  const Run r = calibrate(slog, wrong("damaged"), "damaged");
+  const Run r = calibrate_mount(slog, wrong("damaged"), "damaged");
   INFO(r.out << r.err);
   REQUIRE(r.code == 0);
   CHECK(count_lines(r.err) == 2);

@@ -414,7 +414,7 @@ class Import(unittest.TestCase):
         write_flight(bag, "ros1", "pose", seconds=16.0, profile="calib")
         out = self.dir / "calib.slog"
         run(os.path.join(BIN, "slant-import"), bag, "--out", out, "--pose-topic", "/pose", "--mount", "10.5")
-        proc = run(os.path.join(BIN, "slant-calibrate"), out)
+        proc = run(os.path.join(BIN, "slant-calibrate"), out, "--no-time-offset")  # the mount alone
         kappa = [l for l in proc.stdout.splitlines() if l.startswith("kappa_deg = ")]
         self.assertEqual(len(kappa), 1, proc.stdout)
         self.assertAlmostEqual(float(kappa[0].split()[2]), KAPPA_DEG, delta=0.1, msg=kappa[0])
