@@ -32,6 +32,7 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "nav_batch_check.hpp"
 #include "slant/mavlink/nav_decoder.hpp"
 
 namespace {
@@ -83,19 +84,6 @@ struct SigningModel {
   }
 };
 
-void check(const slant::mavlink::NavBatch& b, const slant::mavlink::NavDecoderConfig& c) {
-  if (b.attitude_count < 0 || b.attitude_count > slant::mavlink::NavBatch::kCapacity) std::abort();
-  if (b.position_count < 0 || b.position_count > slant::mavlink::NavBatch::kCapacity) std::abort();
-  for (int i = 0; i < b.attitude_count; ++i) {
-    const auto& q = b.attitude[static_cast<std::size_t>(i)].q_ned_body;
-    if (!std::isfinite(q.norm()) || std::abs(q.norm() - 1.0) > 1e-6) std::abort();
-  }
-  for (int i = 0; i < b.position_count; ++i) {
-    const auto& p = b.position[static_cast<std::size_t>(i)];
-    if (!p.p_ned.allFinite() || !p.v_ned.allFinite()) std::abort();
-    if (p.p_ned.cwiseAbs().maxCoeff() > c.max_abs_position_m) std::abort();
-  }
-}
 
 }  // namespace
 
@@ -125,7 +113,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const int n = decoder.feed(datagram.data(), datagram_len, t_ns, batch);
     if (n != batch.attitude_count + batch.position_count) std::abort();
     if (decoder.counters().datagrams != before + 1) std::abort();
-    check(batch, decoder.config());
+    check_nav_batch(batch, decoder.config());
     if (exact && (decoder.counters().frames_ok != expected_ok ||
                   decoder.counters().drops(NavDrop::kSignature) != expected_refused)) {
       std::abort();
