@@ -270,7 +270,6 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     line_lead_m_ = line_lead_m_ > 0.0 ? line_lead_m_ + (lead - line_lead_m_) / 40.0 : lead;
   }
   const Eigen::Vector2d below_ne = r.pose.p_ned.head<2>(), placed_ne = below_ne + line_lead_m_ * track_heading_;
-  const Eigen::Vector2d ahead_ne = seen_ne;
   if (line_seen) {
     scan_noise_.add(line_d);
     lines_.add(seen_ne, placed_ne, line_d);
@@ -316,12 +315,12 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     // there to below, as far as the lines seen so far tell it, the slope prior
     // where they tell little. The rise's error is common to the next scans
     // too: the filter does not average it away.
-    const TerrainRise rise = lines_.rise_between(below_ne, ahead_ne, line_sigma,
+    const TerrainRise rise = lines_.rise_between(below_ne, seen_ne, line_sigma,
                                                  std::tan(config_.slope_prior_deg * kDegToRad),
                                                  config_.terrain.rise_radius_m);
     const double delta = rise.ok ? rise.delta_d : 0.0;
     common = rise.ok ? rise.sigma_m
-                     : (below_ne - ahead_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
+                     : (below_ne - seen_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
     common = std::hypot(common, config_.unseen_ground_sigma_m);
     has = true;
     z = line_d - r.pose.p_ned.z() + delta;
