@@ -47,6 +47,27 @@ TEST_CASE("timesync: offset, drift and spread from round trips of varying length
   CHECK(ts.answers() == 80);
 }
 
+TEST_CASE("timesync: drift seen within seconds of a boot, though the first answers were the quickest") {
+  // After a boot the first answers come 100 ms apart, and on a machine that
+  // then gets loaded they are also the quickest: a quicker half of the whole
+  // window would be those alone, a fraction of a second with no drift in it.
+  TimeSync ts;
+  const std::int64_t boot_host = 700 * kS;
+  const double drift = 200e-6;
+  std::int64_t now = boot_host + 1 * kS;
+  for (int i = 0; i < 16; ++i) {
+    const std::int64_t ts1 = ts.make_request(now);
+    const std::int64_t one_way = (i < 8 ? 150 : 900 + 37 * (i % 5)) * 1000;  // loaded later
+    const auto tc1 = static_cast<std::int64_t>(static_cast<double>(now + one_way - boot_host) * (1.0 + drift));
+    now += 2 * one_way;
+    REQUIRE(ts.on_answer(tc1, ts1, now));
+    now += (i < 8 ? 100 : 1000) * kMs;
+  }
+  CHECK(ts.drift_ppm() == Approx(-200.0).margin(20.0));
+  const double truth = static_cast<double>(now) - static_cast<double>(now - boot_host) * (1.0 + drift);
+  CHECK(std::abs(static_cast<double>(ts.offset_at(now)) - truth) < 0.2 * kMs);
+}
+
 TEST_CASE("timesync: answers to nobody's request are refused; a clock running back restarts") {
   TimeSync ts;
   std::int64_t now = 100 * kS;

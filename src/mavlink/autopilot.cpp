@@ -58,20 +58,42 @@ bool TimeSync::on_answer(std::int64_t tc1_ns, std::int64_t ts1_ns, std::int64_t 
 }
 
 void TimeSync::fit() {
-  // The quicker half of the window's round trips (at least one sample).
   std::array<std::int64_t, kWindow> rtts{};
   for (int i = 0; i < count_; ++i) rtts[static_cast<std::size_t>(i)] = window_[static_cast<std::size_t>(i)].rtt_ns;
   std::sort(rtts.begin(), rtts.begin() + count_);
   rtt_min_ns_ = rtts[0];
   rtt_ns_ = rtts[static_cast<std::size_t>(count_ / 2)];
-  const std::int64_t limit = rtts[static_cast<std::size_t>((count_ - 1) / 2)];
+  // The quicker half of the older and of the newer half of the window: the
+  // quickest round trips are the truest, and taking them from both halves
+  // keeps the fit's time span. (A plain quicker half can be all of the
+  // first, quick requests of a second after a boot: no span to see drift.)
+  const int oldest = (next_ - count_ + kWindow) % kWindow;
+  const int older_count = count_ / 2;
+  std::array<bool, kWindow> chosen{};
+  for (int half = 0; half < 2; ++half) {
+    const int first = half == 0 ? 0 : older_count;
+    const int size = half == 0 ? older_count : count_ - older_count;
+    if (size == 0) continue;
+    for (int k = 0; k < size; ++k)
+      rtts[static_cast<std::size_t>(k)] = window_[static_cast<std::size_t>((oldest + first + k) % kWindow)].rtt_ns;
+    std::sort(rtts.begin(), rtts.begin() + size);
+    const std::int64_t limit = rtts[static_cast<std::size_t>((size - 1) / 2)];
+    int taken = 0;  // ties at the limit: no more than the half's quicker half
+    for (int k = 0; k < size && taken < (size + 1) / 2; ++k) {
+      const auto index = static_cast<std::size_t>((oldest + first + k) % kWindow);
+      if (window_[index].rtt_ns > limit) continue;
+      chosen[index] = true;
+      ++taken;
+    }
+  }
   // Least squares o = a + b (t − t_ref), t_ref the newest sample's time.
-  const std::int64_t newest = window_[static_cast<std::size_t>((next_ + kWindow - 1) % kWindow)].t_ns;
+  const auto newest_index = static_cast<std::size_t>((next_ + kWindow - 1) % kWindow);
+  const std::int64_t newest = window_[newest_index].t_ns;
+  const double o_ref = static_cast<double>(window_[newest_index].offset_ns);
   double n = 0, st = 0, so = 0, stt = 0, sto = 0;
-  const double o_ref = static_cast<double>(window_[static_cast<std::size_t>((next_ + kWindow - 1) % kWindow)].offset_ns);
   for (int i = 0; i < count_; ++i) {
+    if (!chosen[static_cast<std::size_t>(i)]) continue;
     const Sample& s = window_[static_cast<std::size_t>(i)];
-    if (s.rtt_ns > limit) continue;
     const double t = static_cast<double>(s.t_ns - newest);
     const double o = static_cast<double>(s.offset_ns) - o_ref;
     n += 1;
@@ -81,14 +103,14 @@ void TimeSync::fit() {
     sto += t * o;
   }
   const double var_t = stt / n - (st / n) * (st / n);
-  // Drift only from a window long enough to show it (3 s or more).
+  // Drift only from samples spread enough in time to show it (1 s rms).
   double b = 0.0;
   if (n >= 4 && var_t > 1e18) b = (sto / n - (st / n) * (so / n)) / var_t;
   const double a = so / n - b * st / n;
   double ss = 0;
   for (int i = 0; i < count_; ++i) {
+    if (!chosen[static_cast<std::size_t>(i)]) continue;
     const Sample& s = window_[static_cast<std::size_t>(i)];
-    if (s.rtt_ns > limit) continue;
     const double r = static_cast<double>(s.offset_ns) - o_ref - (a + b * static_cast<double>(s.t_ns - newest));
     ss += r * r;
   }

@@ -20,8 +20,8 @@ inline constexpr std::uint8_t kMavResultAccepted = 0;
 // of the autopilot's boot, if the way there and back take as long) and the
 // round-trip time t_rx − ts1. As with the scanner's TM clock, the samples of
 // the quickest round trips are the truest: over a window of the last kWindow
-// answers, those within the quicker half are fitted with a line o(t) (offset
-// and drift), and its residuals give the spread. An answer whose tc1 runs
+// answers, the quicker half of its older and of its newer half are fitted
+// with a line o(t) (offset and drift), and its residuals give the spread. An answer whose tc1 runs
 // backwards is a reboot of the autopilot: the window restarts.
 class TimeSync {
  public:
