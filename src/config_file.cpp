@@ -63,15 +63,32 @@ class Section {
       out = *v;
     }
   }
-  void vector3(const char* key, Eigen::Vector3d& out) {
+  void vector3(const char* key, Eigen::Vector3d& out) { numbers(key, out.data(), 3); }
+  void numbers(const char* key, double* out, std::size_t count) {
     if (const toml::node* n = find(key)) {
+      const std::string want = "expected an array of " + std::to_string(count) + " numbers";
       const toml::array* a = n->as_array();
-      if (!a || a->size() != 3) fail(*n, key, "expected an array of 3 numbers");
-      for (std::size_t i = 0; i < 3; ++i) {
+      if (!a || a->size() != count) fail(*n, key, want);
+      for (std::size_t i = 0; i < count; ++i) {
         const auto v = (*a)[i].value<double>();
-        if (!v || !(*a)[i].is_number() || !std::isfinite(*v)) fail(*n, key, "expected an array of 3 numbers");
-        out[static_cast<Eigen::Index>(i)] = *v;
+        if (!v || !(*a)[i].is_number() || !std::isfinite(*v)) fail(*n, key, want);
+        out[i] = *v;
       }
+    }
+  }
+  // One [a, b] pair of integers within [lo, hi], a <= b.
+  void step_range(const char* key, int& a, int& b, long lo, long hi) {
+    if (const toml::node* n = find(key)) {
+      const toml::array* p = n->as_array();
+      std::optional<std::int64_t> x, y;
+      if (p && p->size() == 2) {
+        x = (*p)[0].value_exact<std::int64_t>();
+        y = (*p)[1].value_exact<std::int64_t>();
+      }
+      if (!x || !y || *x < lo || *y > hi || *x > *y)
+        fail(*n, key, "expected [first, last] integers with " + std::to_string(lo) + " <= first <= last <= " + std::to_string(hi));
+      a = static_cast<int>(*x);
+      b = static_cast<int>(*y);
     }
   }
   // An array of [a, b] integer pairs.
@@ -137,6 +154,14 @@ void read_mount(Section& s, Mount& m, SelfHitMask* self_hit) {
   m.roll_rad = roll_deg * kDegToRad;
   s.vector3("lever_arm_m", m.lever_arm_body);
   s.boolean("upside_down", m.upside_down);
+  s.step_range("mirror_steps", m.mirror.first_step, m.mirror.last_step, 0, kMaxSteps - 1);
+  s.number("mirror_range_m", m.mirror.range_m, 0.0, 1.0);
+  double tilt_deg[2] = {m.mirror.tilt_forward_rad * kRadToDeg, m.mirror.tilt_right_rad * kRadToDeg};
+  s.numbers("mirror_tilt_deg", tilt_deg, 2);
+  for (double t : tilt_deg)
+    if (std::abs(t) > 45.0) s.fail(*s.find("mirror_tilt_deg"), "mirror_tilt_deg", "each tilt must be within [-45, 45] deg");
+  m.mirror.tilt_forward_rad = tilt_deg[0] * kDegToRad;
+  m.mirror.tilt_right_rad = tilt_deg[1] * kDegToRad;
   if (self_hit == nullptr) return;
   s.number("self_hit_min_range_m", self_hit->min_range_m, 0.0, 5.0);
   int n = 0;
@@ -364,7 +389,8 @@ bool load_config_for_recording(std::string_view meta_toml, const std::string& re
   const Mount defaults;
   const Mount& m = config.pipeline.mount;
   if (m.kappa_rad == defaults.kappa_rad && m.roll_rad == defaults.roll_rad &&
-      m.lever_arm_body == defaults.lever_arm_body && m.upside_down == defaults.upside_down) {
+      m.lever_arm_body == defaults.lever_arm_body && m.upside_down == defaults.upside_down &&
+      m.mirror == defaults.mirror) {
     config.pipeline.mount = recorded;  // the file says nothing of the mount: the recording knows it
     return false;
   }
@@ -381,7 +407,13 @@ std::string to_toml(const Config& c) {
     << "roll_deg = " << p.mount.roll_rad * kRadToDeg << "\n"
     << "lever_arm_m = [" << p.mount.lever_arm_body.x() << ", " << p.mount.lever_arm_body.y() << ", "
     << p.mount.lever_arm_body.z() << "]\n"
-    << "upside_down = " << (p.mount.upside_down ? "true" : "false") << "\n"
+    << "upside_down = " << (p.mount.upside_down ? "true" : "false") << "\n";
+  if (p.mount.mirror.present())
+    o << "mirror_steps = [" << p.mount.mirror.first_step << ", " << p.mount.mirror.last_step << "]\n"
+      << "mirror_range_m = " << p.mount.mirror.range_m << "\n"
+      << "mirror_tilt_deg = [" << p.mount.mirror.tilt_forward_rad * kRadToDeg << ", "
+      << p.mount.mirror.tilt_right_rad * kRadToDeg << "]\n";
+  o
     << "self_hit_min_range_m = " << p.self_hit.min_range_m << "\n"
     << "self_hit_steps = [";
   for (int i = 0; i < p.self_hit.n_intervals; ++i) {

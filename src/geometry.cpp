@@ -1,5 +1,6 @@
 #include "slant/geometry.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace slant {
@@ -26,11 +27,42 @@ Eigen::Vector3d ray_direction_body(int step, const Mount& mount) {
   return laser_to_body(mount).linear() * d_laser;
 }
 
-RayTable::RayTable(const Mount& mount) : origin_body_(mount.lever_arm_body) {
+MirrorPlane::MirrorPlane(const Mirror& mirror, const Eigen::Vector3d& middle_ray_body) {
+  const Eigen::Vector3d out =
+      Eigen::Vector3d(std::tan(mirror.tilt_forward_rad), std::tan(mirror.tilt_right_rad), 1.0).normalized();
+  const Eigen::Vector3d u = middle_ray_body.normalized();
+  normal_ = (u - out).normalized();  // u - out is 0 only if the mirror turns nothing: not a mirror
+  distance_m_ = mirror.range_m * u.dot(normal_);
+}
+
+bool MirrorPlane::deflect(const Eigen::Vector3d& u, Eigen::Vector3d& out, double& path_m) const {
+  const double facing = u.dot(normal_);
+  if (facing <= 1e-6) return false;
+  path_m = distance_m_ / facing;
+  out = u - 2.0 * facing * normal_;
+  return true;
+}
+
+RayTable::RayTable(const Mount& mount) : origin_body_(mount.lever_arm_body), mirror_(mount.mirror) {
   const Eigen::Matrix3d r = laser_to_body(mount).linear();
   for (int step = 0; step < kMaxSteps; ++step) {
     const double a = scan_angle_rad(step);
     d_body_[static_cast<std::size_t>(step)] = r * Eigen::Vector3d(-std::sin(a), 0.0, std::cos(a));
+  }
+  mirror_origin_body_.fill(origin_body_);
+  if (!mirror_.present()) return;
+  mirror_.first_step = std::max(0, mirror_.first_step);
+  mirror_.last_step = std::min(kMaxSteps - 1, mirror_.last_step);
+  const int middle = (mirror_.first_step + mirror_.last_step) / 2;
+  const MirrorPlane plane(mirror_, d_body_[static_cast<std::size_t>(middle)]);
+  for (int step = mirror_.first_step; step <= mirror_.last_step; ++step) {
+    const auto i = static_cast<std::size_t>(step);
+    Eigen::Vector3d out;
+    double path_m = 0.0;
+    if (!plane.deflect(d_body_[i], out, path_m)) continue;  // cannot happen for a mirror's few steps
+    mirror_origin_body_[i] = origin_body_ + path_m * d_body_[i];
+    inside_m_[i] = path_m;
+    d_body_[i] = out;
   }
 }
 

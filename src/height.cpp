@@ -23,6 +23,7 @@ const char* to_string(HeightSource s) {
     case HeightSource::kScan: return "scan";
     case HeightSource::kTerrain: return "terrain";
     case HeightSource::kPredicted: return "predicted";
+    case HeightSource::kMirror: return "mirror";
   }
   return "?";
 }

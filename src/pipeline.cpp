@@ -88,6 +88,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   r.scan_index = ++scans_;
   r.n_points = r.ground_points = r.obstacle_points = 0;
   height_.begin();
+  mirror_rays_ = 0;
 
   const int last_step = scan.step_of(scan.count > 0 ? scan.count - 1 : 0);
   const int mid_step = (scan.first_step + last_step) / 2;
@@ -147,13 +148,19 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
       pos += k * sweep.dp;
     }
     const Eigen::Vector3d& d_body = rays_.direction_body(step);
+    if (rays_.deflected(step)) {  // by the mirror, to right below: a height of its own
+      if (mm >= kMinValidRangeMm && range_m <= config_.max_range_m && mirror_rays_ < kMaxMirrorRays &&
+          rot.row(2).dot(d_body) > min_down)
+        mirror_d_[static_cast<std::size_t>(mirror_rays_++)] = (pos + rot * rays_.point_body(step, range_m)).z();
+      continue;
+    }
     const double down = rot.row(2).dot(d_body);  // z_ned of the ray direction
     if (mm < kMinValidRangeMm) {
       if (down > min_down && mm == static_cast<std::uint32_t>(RangeCode::kNoObject)) height_.count_no_return();
       continue;
     }
     if (range_m > config_.max_range_m || config_.self_hit.masks(step, range_m)) continue;
-    const Eigen::Vector3d p = pos + rot * (rays_.origin_body() + range_m * d_body);
+    const Eigen::Vector3d p = pos + rot * rays_.point_body(step, range_m);
     ClassifiedPoint& cp = r.points[static_cast<std::size_t>(r.n_points++)];
     cp.p_ned = p;
     cp.step = static_cast<std::int16_t>(step);
@@ -286,7 +293,21 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   // says more, and the model is kept for scans without one.
   const bool scan_usable = paper.valid() && r.plane.valid;
   const LineProfile::Shadow shadow = lines_.shadow_below(below_ne);
-  if (shadow.found) {
+  constexpr int kMinMirrorRays = 3;
+  if (mirror_rays_ >= kMinMirrorRays) {
+    // Measured right below: no slope to carry, and an attitude error only
+    // tilts a vertical ray (second order). The white error is the rays'
+    // spread, over as many rays.
+    double* d = mirror_d_.data();
+    const double median_d = median_in_place(d, mirror_rays_);
+    for (int i = 0; i < mirror_rays_; ++i) d[i] = std::abs(d[i] - median_d);
+    const double spread = 1.4826 * median_in_place(d, mirror_rays_);
+    has = true;
+    z = median_d - r.pose.p_ned.z();
+    sigma = std::hypot(spread, config_.range_sigma_m) / std::sqrt(static_cast<double>(mirror_rays_));
+    common = 0.0;
+    source = HeightSource::kMirror;
+  } else if (shadow.found) {
     // Hidden behind a rim: no ground right below was seen, and the ground
     // seen beyond the shadow is where the hidden ground most likely is.
     has = true;
@@ -329,7 +350,8 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   }
   // Off the ground the model has seen: what the estimate carried from it
   // holds below only as far as the ground goes on as it was.
-  if (has && source != HeightSource::kTerrain && last_height_source_ == HeightSource::kTerrain)
+  if (has && source != HeightSource::kTerrain && source != HeightSource::kMirror &&
+      last_height_source_ == HeightSource::kTerrain)
     height_filter_.widen(config_.unseen_ground_sigma_m);
   double correlation = 0.0;
   if (has && source == last_height_source_ && shadow.found == last_in_shadow_) {
@@ -349,8 +371,11 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     e.status = HeightStatus::kValid;
     e.source = source;  // kPredicted where this scan measured nothing
     e.height_m = f.height_m;
-    const double bias_m = std::max(f.height_m, 0.0) / std::max(std::tan(config_.mount.kappa_rad), 0.02) *
-                          std::tan(config_.attitude_bias_sigma_deg * kDegToRad);
+    // (Not below a mirror: a vertical ray's length hardly changes with a tilt.)
+    const bool from_mirror = (has ? source : last_height_source_) == HeightSource::kMirror;
+    const double bias_m = from_mirror ? 0.0
+                                      : std::max(f.height_m, 0.0) / std::max(std::tan(config_.mount.kappa_rad), 0.02) *
+                                            std::tan(config_.attitude_bias_sigma_deg * kDegToRad);
     e.sigma_m = std::sqrt(f.sigma_m * f.sigma_m + bias_m * bias_m +
                           config_.range_sigma_m * config_.range_sigma_m);
   } else {

@@ -54,9 +54,9 @@ struct World {
     s.t_step0_ns = t_step0_ns;
     const RayTable rays(mount);
     const Eigen::Matrix3d r = pose.q_ned_body.toRotationMatrix();
-    const Eigen::Vector3d origin = pose.p_ned + r * rays.origin_body();
     for (int step = 0; step < kMaxSteps; ++step) {
-      const double t = cast(origin, r * rays.direction_body(step));
+      const Eigen::Vector3d origin = pose.p_ned + r * rays.origin_body(step);
+      const double t = rays.inside_m(step) + cast(origin, r * rays.direction_body(step));
       s.range_mm[static_cast<std::size_t>(step)] =
           t <= max_range_m ? static_cast<std::uint32_t>(std::lround(t * 1000.0))
                            : static_cast<std::uint32_t>(RangeCode::kNoObject);

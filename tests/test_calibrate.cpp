@@ -69,7 +69,7 @@ std::vector<GroundRay> fly(const Flight& f) {
         slant::quaternion_from_euler(roll + f.attitude_sigma_deg * kDegToRad * normal(rng),
                                      pitch + f.attitude_sigma_deg * kDegToRad * normal(rng), yaw);
     const Eigen::Matrix3d r = q_true.toRotationMatrix();
-    const Eigen::Vector3d origin = p + r * rays.origin_body();
+    const Eigen::Vector3d origin = p + r * rays.origin_body(0);  // no mirror here
     for (int step = 300; step <= 780; step += 8) {
       const Eigen::Vector3d dir = r * rays.direction_body(step);
       const double denom = dir.dot(normal_down);

@@ -81,6 +81,31 @@ TEST_CASE("the printed configuration reads back to the same values") {
   CHECK(to_toml(back) == to_toml(c));
 }
 
+TEST_CASE("[mount] mirror: read, checked with one message, printed back, and taken from a recording") {
+  Config c;
+  apply_config("[mount]\nmirror_steps = [1060, 1080]\nmirror_range_m = 0.045\nmirror_tilt_deg = [1.5, -0.5]\n",
+               "m.toml", c);
+  const Mirror& m = c.pipeline.mount.mirror;
+  CHECK(m.present());
+  CHECK(m.first_step == 1060);
+  CHECK(m.last_step == 1080);
+  CHECK(m.range_m == Approx(0.045));
+  CHECK(m.tilt_forward_rad * kRadToDeg == Approx(1.5));
+  CHECK(m.tilt_right_rad * kRadToDeg == Approx(-0.5));
+  Config back;
+  apply_config(to_toml(c), "printed", back);
+  CHECK(back.pipeline.mount.mirror == m);
+  CHECK_FALSE(Config{}.pipeline.mount.mirror.present());
+  CHECK(to_toml(Config{}).find("mirror") == std::string::npos);
+  CHECK(error_of("[mount]\nmirror_steps = [10, 5]\n") ==
+        "test.toml:2: key 'mount.mirror_steps': expected [first, last] integers with 0 <= first <= last <= 1080");
+  CHECK(error_of("[mount]\nmirror_tilt_deg = [50.0, 0.0]\n").find("within [-45, 45] deg") != std::string::npos);
+  CHECK(error_of("[mount]\nmirror_tilt_deg = [1.0]\n").find("expected an array of 2 numbers") != std::string::npos);
+  Mount from_meta;
+  apply_recording_meta("[mount]\nkappa_deg = 12.0\nmirror_steps = [0, 19]\nmirror_range_m = 0.05\n", "f.slog", from_meta);
+  CHECK(from_meta.mirror.last_step == 19);
+}
+
 TEST_CASE("recording meta sets the mount and ignores keys it does not know") {
   Mount m;
   apply_recording_meta("[sensor]\nmodel = \"UTM-30LX\"\n[mount]\nkappa_deg = 6.0\nlever_arm_m = [0.0, 0.0, 0.1]\n"

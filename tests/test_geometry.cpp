@@ -66,6 +66,42 @@ TEST_CASE("mount roll turns the scan line about the centre ray") {
         Approx(2.0 * kDegToRad).margin(1e-9));
 }
 
+TEST_CASE("a mirror turns its steps' rays to below, by the law of reflection, the path measured through it") {
+  Mount m;
+  m.kappa_rad = 12.0 * kDegToRad;
+  m.lever_arm_body = Eigen::Vector3d(0.1, 0.0, 0.05);
+  m.mirror.first_step = 0;
+  m.mirror.last_step = 19;
+  m.mirror.range_m = 0.05;
+  const RayTable plain(Mount{m.kappa_rad, 0.0, m.lever_arm_body, false, Mirror{}});
+  const RayTable rays(m);
+  CHECK_FALSE(rays.deflected(20));
+  CHECK((rays.direction_body(20) - plain.direction_body(20)).norm() < 1e-12);
+  CHECK((rays.origin_body(540) - m.lever_arm_body).norm() < 1e-12);
+  // The middle step (9) goes straight down from the point 5 cm along its ray.
+  REQUIRE(rays.deflected(9));
+  CHECK((rays.direction_body(9) - Eigen::Vector3d::UnitZ()).norm() < 1e-12);
+  CHECK(rays.inside_m(9) == Approx(0.05));
+  CHECK((rays.origin_body(9) - (m.lever_arm_body + 0.05 * plain.direction_body(9))).norm() < 1e-12);
+  // A range of 3.05 m through the mirror: the return 3 m below the mirror.
+  CHECK((rays.point_body(9, 3.05) - (rays.origin_body(9) + Eigen::Vector3d(0, 0, 3.0))).norm() < 1e-12);
+  // Every deflected ray: one plane, angle in = angle out, the fan about 2x the steps' spread.
+  const MirrorPlane plane(m.mirror, plain.direction_body(9));
+  for (int step : {0, 5, 19}) {
+    const Eigen::Vector3d in = plain.direction_body(step), out = rays.direction_body(step);
+    CHECK(out.norm() == Approx(1.0));
+    CHECK(-in.dot(plane.normal()) == Approx(-out.dot(-plane.normal())).margin(1e-12));
+    CHECK((rays.origin_body(step) - m.lever_arm_body - 0.05 * plain.direction_body(9)).dot(plane.normal()) ==
+          Approx(0.0).margin(1e-12));
+    CHECK(std::acos(out.z()) < 5.0 * kDegToRad);
+  }
+  // A mirror tilted 2 deg toward the nose sends the middle ray 2 deg forward of straight down.
+  m.mirror.tilt_forward_rad = 2.0 * kDegToRad;
+  const Eigen::Vector3d forward = RayTable(m).direction_body(9);
+  CHECK(std::atan2(forward.x(), forward.z()) == Approx(2.0 * kDegToRad).margin(1e-12));
+  CHECK(forward.y() == Approx(0.0).margin(1e-12));
+}
+
 TEST_CASE("body to NED applies yaw, pitch and roll in ZYX order") {
   const Eigen::Quaterniond q = quaternion_from_euler(0.0, 0.0, 90.0 * kDegToRad);
   const Eigen::Isometry3d t = body_to_ned(q, Eigen::Vector3d(1, 2, -3));

@@ -130,6 +130,40 @@ TEST_CASE("terrain method: hovering where it never flew, a height with the slope
   CHECK(h.sigma_m == Approx(std::hypot(prior, 0.15)).epsilon(0.05));
 }
 
+TEST_CASE("mirror: hovering where it never flew, the ground right below, and a pitch bias hardly moves it") {
+  Mount mount = tilted();
+  mount.mirror.first_step = 1061;  // 5 deg at the left rear, turned down
+  mount.mirror.last_step = 1080;
+  mount.mirror.range_m = 0.04;
+  test::World world;
+  world.ground_d = 0.0;
+  // A 0.4 m platform 14 m ahead, under the scan line: the line says 2.6 m, below is 3 m.
+  world.prisms.push_back(test::Prism{Eigen::Vector3d(10.0, -5.0, -0.4), Eigen::Vector3d(20.0, 5.0, 0.0)});
+  const Pose truth = level_pose(3.0);
+  // The navigation's pitch is 0.4 deg off: the scan line's height moves by
+  // 3 m / tan 12 deg * tan 0.4 deg = 0.1 m, the mirror's by 3 m * (1 - cos 0.4 deg).
+  const Pose biased = level_pose(3.0, 0.0, -0.4);
+  const std::unique_ptr<Pipeline> pipeline = pipeline_for(mount, HeightMethod::kTerrain);
+  NavBuffer nav;
+  test::fill_nav(nav, biased, 0, 50 * kScanPeriodNs);
+  HeightEstimate h;
+  for (int i = 0; i < 40; ++i) {
+    h = pipeline->process(world.scan_from(truth, mount, i * kScanPeriodNs), nav).height;
+    REQUIRE(h.valid());
+    CHECK(h.source == HeightSource::kMirror);
+    CHECK(h.height_m == Approx(3.0).margin(0.002));
+  }
+  CHECK(h.sigma_m < 0.02);
+  // Without the mirror the same scans give the ground ahead's height.
+  Mount plain = mount;
+  plain.mirror = Mirror{};
+  const std::unique_ptr<Pipeline> without = pipeline_for(plain, HeightMethod::kTerrain);
+  for (int i = 0; i < 40; ++i) h = without->process(world.scan_from(truth, plain, i * kScanPeriodNs), nav).height;
+  REQUIRE(h.valid());
+  CHECK(h.source == HeightSource::kScan);
+  CHECK(h.height_m < 2.7);
+}
+
 TEST_CASE("no navigation and a steep attitude are named as the reason") {
   Mount mount;
   PipelineConfig config;

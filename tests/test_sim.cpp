@@ -12,6 +12,7 @@
 
 #include <catch2/catch.hpp>
 
+#include "slant/geometry.hpp"
 #include "slant/sim/scenario.hpp"
 #include "slant/sim/simulator.hpp"
 #include "slant/sim/world.hpp"
@@ -325,6 +326,35 @@ TEST_CASE("ray: centre ray at kappa 12 deg in level flight at 3 m is 3/sin(12 de
   run(
       s, [&](const SimScan& scan) { CHECK(scan.range_mm[540] == 14429); },
       [](const SimNav&) {});
+}
+
+TEST_CASE("ray: a mirror's steps measure the ground below, the path through the mirror included") {
+  Scenario s = quiet_scenario();
+  s.mount.mirror_steps = {0, 19};
+  s.mount.mirror_range_m = 0.05;
+  const Simulator sim(s);
+  CHECK((sim.ray_body(9) - Eigen::Vector3d::UnitZ()).norm() < 1e-12);
+  CHECK(sim.ray_body(20).z() < 0.0);  // the next step still looks back and up
+  // The core's own ray table puts each of those ranges on the ground (d = 0)
+  // from the level pose at 3 m: the simulator and the pipeline agree on the mirror.
+  slant::Mount mount;
+  mount.mirror.first_step = 0;
+  mount.mirror.last_step = 19;
+  mount.mirror.range_m = 0.05;
+  const slant::RayTable rays(mount);
+  int scans = 0;
+  run(
+      s,
+      [&](const SimScan& scan) {
+        ++scans;
+        for (int k = 0; k <= 19; ++k) {
+          const double range_m = scan.range_mm[static_cast<std::size_t>(k)] * 1e-3;
+          CHECK(range_m == Approx(3.057).margin(0.003));
+          CHECK((Eigen::Vector3d(0, 0, -3.0) + rays.point_body(k, range_m)).z() == Approx(0.0).margin(0.001));
+        }
+      },
+      [](const SimNav&) {});
+  CHECK(scans > 10);
 }
 
 TEST_CASE("ray: scan angles and the upside-down mount") {

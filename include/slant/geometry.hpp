@@ -15,12 +15,46 @@ inline constexpr double kDegToRad = kPi / 180.0;
 inline constexpr double kRadToDeg = 180.0 / kPi;
 inline constexpr double kStepAngleRad = 2.0 * kPi / kStepsPerTurn;  // 0.25 deg
 
+// A small plane mirror in front of the last steps of the scan (the ones that
+// would look at the airframe): it turns their rays to the ground below, so
+// that they measure the height directly, in a hover too. It is fixed to the
+// scanner and given by where the middle deflected step's ray meets it and
+// where that ray goes after it.
+struct Mirror {
+  int first_step = 0, last_step = -1;  // the steps it deflects (none while last < first)
+  double range_m = 0.05;               // scanner to mirror along the middle step's ray [m]
+  double tilt_forward_rad = 0.0;       // the middle deflected ray's tilt from straight down (body),
+  double tilt_right_rad = 0.0;         //   toward the nose and toward the right
+  bool present() const { return last_step >= first_step; }
+  bool deflects(int step) const { return step >= first_step && step <= last_step; }
+  bool operator==(const Mirror& o) const {
+    return first_step == o.first_step && last_step == o.last_step && range_m == o.range_m &&
+           tilt_forward_rad == o.tilt_forward_rad && tilt_right_rad == o.tilt_right_rad;
+  }
+};
+
 // How the scanner sits on the airframe.
 struct Mount {
   double kappa_rad = 12.0 * kDegToRad;                        // downward tilt of the centre ray
   double roll_rad = 0.0;                                      // scan plane roll about the centre ray
   Eigen::Vector3d lever_arm_body = Eigen::Vector3d::Zero();  // scanner origin, FRD [m]
   bool upside_down = false;                                   // turned 180 deg about the centre ray
+  Mirror mirror;
+};
+
+// The mirror's plane, for rays leaving the scanner (body frame directions).
+// Its normal halves the turn from the middle step's ray to the deflected one.
+class MirrorPlane {
+ public:
+  MirrorPlane(const Mirror& mirror, const Eigen::Vector3d& middle_ray_body);
+  // The deflected direction of ray u, and the path from the scanner to the
+  // mirror along it (false if u misses the mirror's face).
+  bool deflect(const Eigen::Vector3d& u, Eigen::Vector3d& out, double& path_m) const;
+  const Eigen::Vector3d& normal() const { return normal_; }
+
+ private:
+  Eigen::Vector3d normal_;
+  double distance_m_;  // from the scanner to the plane along the normal
 };
 
 // Scan angle of a step, counter-clockwise seen from the sensor's top.
@@ -42,16 +76,28 @@ inline Eigen::Isometry3d body_to_ned(const Eigen::Quaterniond& q_ned_body,
 // d_b = (cos a cos k, -sin a, cos a sin k) upright, +sin a upside down.
 Eigen::Vector3d ray_direction_body(int step, const Mount& mount);
 
-// Ray directions of every step, computed once for a mount.
+// Ray geometry of every step, computed once for a mount. A ray leaves the
+// scanner, or the mirror for the steps it deflects: a range r measured along
+// the whole path puts the return at origin + (r - inside) * direction.
 class RayTable {
  public:
   explicit RayTable(const Mount& mount);
   const Eigen::Vector3d& direction_body(int step) const { return d_body_[static_cast<std::size_t>(step)]; }
-  const Eigen::Vector3d& origin_body() const { return origin_body_; }
+  const Eigen::Vector3d& origin_body(int step) const {
+    return deflected(step) ? mirror_origin_body_[static_cast<std::size_t>(step)] : origin_body_;
+  }
+  double inside_m(int step) const { return deflected(step) ? inside_m_[static_cast<std::size_t>(step)] : 0.0; }
+  bool deflected(int step) const { return mirror_.deflects(step); }
+  Eigen::Vector3d point_body(int step, double range_m) const {
+    return origin_body(step) + (range_m - inside_m(step)) * direction_body(step);
+  }
 
  private:
   std::array<Eigen::Vector3d, kMaxSteps> d_body_;
   Eigen::Vector3d origin_body_;
+  Mirror mirror_;
+  std::array<Eigen::Vector3d, kMaxSteps> mirror_origin_body_;
+  std::array<double, kMaxSteps> inside_m_{};
 };
 
 // Returns from the airframe itself: anything closer than min_range_m, and

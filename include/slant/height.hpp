@@ -34,6 +34,7 @@ enum class HeightSource : std::uint8_t {
   kScan,       // this scan's rays (the paper's median over the recent scans)
   kTerrain,    // the ground model below the aircraft
   kPredicted,  // no measurement this scan: the filter's prediction (short gaps only)
+  kMirror,     // the rays the mount's mirror turns to the ground right below
 };
 const char* to_string(HeightSource s);
 

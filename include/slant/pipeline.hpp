@@ -156,6 +156,10 @@ class Pipeline {
   int track_points_ = 0;
   HeightFilter height_filter_;
   NoiseEstimate scan_noise_;
+  // This scan's returns by way of the mirror (the ground right below), depths.
+  static constexpr int kMaxMirrorRays = 128;
+  std::array<double, kMaxMirrorRays> mirror_d_{};
+  int mirror_rays_ = 0;
   // Where and from what the last height measurement came: its common error
   // carries on to the next only from the same source, and over the ground
   // only as far as the terrain cells are the same.

@@ -108,6 +108,15 @@ class Reader {
     return out;
   }
 
+  std::array<int, 2> int_pair(const toml::node& n, const std::string& key) {
+    remember(key, n);
+    const toml::array* a = n.as_array();
+    if (!a || a->size() != 2) fail(key, "expected an array of 2 integers", &n.source());
+    std::array<int, 2> out{small_integer((*a)[0], key + "[0]"), small_integer((*a)[1], key + "[1]")};
+    remember(key, n);
+    return out;
+  }
+
   const toml::table& table(const toml::node& n, const std::string& key) {
     remember(key, n);
     const toml::table* t = n.as_table();
@@ -200,6 +209,9 @@ void read_mount(Reader& r, const toml::table& t, MountSpec& m) {
     else if (k == "upside_down") m.upside_down = r.boolean(v, key);
     else if (k == "vibration_deg") m.vibration_deg = r.number(v, key);
     else if (k == "vibration_hz") m.vibration_hz = r.number(v, key);
+    else if (k == "mirror_steps") m.mirror_steps = r.int_pair(v, key);
+    else if (k == "mirror_range_m") m.mirror_range_m = r.number(v, key);
+    else if (k == "mirror_tilt_deg") m.mirror_tilt_deg = r.vec<2>(v, key);
     else return false;
     return true;
   });
@@ -416,6 +428,12 @@ void check(const Scenario& s, const std::string& file,
   within(s.mount.vibration_hz, 0.1, 1000.0, "mount.vibration_hz");
 
   within(s.mount.kappa_deg, -90.0, 90.0, "mount.kappa_deg");
+  if (s.mount.mirror_steps[1] >= s.mount.mirror_steps[0] &&
+      (s.mount.mirror_steps[0] < 0 || s.mount.mirror_steps[1] > 1080))  // the UTM-30LX's steps
+    fail("mount.mirror_steps", "expected [first, last] with 0 <= first <= last <= 1080");
+  within(s.mount.mirror_range_m, 0.0, 1.0, "mount.mirror_range_m");
+  for (double v : s.mount.mirror_tilt_deg)
+    if (!(finite(v) && std::abs(v) <= 45.0)) fail("mount.mirror_tilt_deg", "each tilt must be within [-45, 45] deg");
   for (double v : s.mount.lever_arm_m)
     if (!(finite(v) && std::abs(v) <= 10.0))
       fail("mount.lever_arm_m", "each component must be within [-10, 10] m");

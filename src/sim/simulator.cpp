@@ -5,6 +5,8 @@
 
 #include <Eigen/Geometry>
 
+#include "slant/geometry.hpp"
+
 namespace slant::sim {
 
 namespace {
@@ -96,6 +98,29 @@ Simulator::Simulator(const Scenario& s)
         Eigen::Vector3d(std::cos(lo) * std::cos(kappa), lateral_sign * std::sin(lo), std::cos(lo) * std::sin(kappa));
     ray_hi_body_[static_cast<std::size_t>(k)] =
         Eigen::Vector3d(std::cos(hi) * std::cos(kappa), lateral_sign * std::sin(hi), std::cos(hi) * std::sin(kappa));
+  }
+  mirror_offset_body_.fill(Eigen::Vector3d::Zero());
+  const MountSpec& ms = scenario_.mount;
+  if (ms.mirror_steps[1] >= ms.mirror_steps[0]) {
+    slant::Mirror mirror;
+    mirror.first_step = ms.mirror_steps[0];
+    mirror.last_step = ms.mirror_steps[1];
+    mirror.range_m = ms.mirror_range_m;
+    mirror.tilt_forward_rad = ms.mirror_tilt_deg[0] * kDegToRad;
+    mirror.tilt_right_rad = ms.mirror_tilt_deg[1] * kDegToRad;
+    const slant::MirrorPlane plane(mirror, ray_body_[static_cast<std::size_t>((mirror.first_step + mirror.last_step) / 2)]);
+    for (int k = mirror.first_step; k <= mirror.last_step; ++k) {
+      const auto ks = static_cast<std::size_t>(k);
+      double path_m = 0.0, edge_m = 0.0;
+      Eigen::Vector3d out;
+      if (!plane.deflect(ray_body_[ks], out, path_m)) continue;
+      mirror_offset_body_[ks] = path_m * ray_body_[ks];
+      mirror_path_m_[ks] = path_m;
+      ray_body_[ks] = out;
+      // The beam's edges turn on the same plane (their slightly other path is left out).
+      if (plane.deflect(ray_lo_body_[ks], out, edge_m)) ray_lo_body_[ks] = out;
+      if (plane.deflect(ray_hi_body_[ks], out, edge_m)) ray_hi_body_[ks] = out;
+    }
   }
   const auto& arm = scenario_.mount.lever_arm_m;
   lever_arm_body_ = Eigen::Vector3d(arm[0], arm[1], arm[2]);
@@ -236,7 +261,7 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
       q = attitude_quaternion(r, p, y);
     }
     const Eigen::Matrix3d R_ned_body = q.toRotationMatrix();
-    const Eigen::Vector3d origin = trajectory_.position(t_s) + R_ned_body * lever_arm_body_;
+    const Eigen::Vector3d scanner = trajectory_.position(t_s) + R_ned_body * lever_arm_body_;
     Eigen::Matrix3d R_ray = R_ned_body;  // the scanner, vibrating on the body
     if (vibrate) {
       double vr, vp;
@@ -245,6 +270,7 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
                             Eigen::AngleAxisd(vr, Eigen::Vector3d::UnitX())).toRotationMatrix();
     }
     const Eigen::Vector3d dir = R_ray * ray_body_[ks];
+    const Eigen::Vector3d origin = scanner + R_ray * mirror_offset_body_[ks];
     int hit = World::kHitNothing;
     double dist_m = world_.cast(origin, dir, t_max_m, active, active_count, &hit);
 
@@ -316,7 +342,7 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
     out.last_hit[ks] = World::kHitNothing;
     if (dist_m != kNoHit) {
       const bool dropped = sn.dropout > 0.0 && range_rng_.uniform() < sn.dropout;
-      const double noisy_mm = (dist_m + sn.range_sigma_m * range_rng_.normal()) * 1000.0;
+      const double noisy_mm = (mirror_path_m_[ks] + dist_m + sn.range_sigma_m * range_rng_.normal()) * 1000.0;
       const double mm = std::nearbyint(noisy_mm);
       if (dropped || lost || mm > max_range_mm) value = no_object;
       else if (mm < min_range_mm || mm <= 5.0) value = too_near;  // 1..5 are codes

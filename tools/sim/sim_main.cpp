@@ -59,6 +59,11 @@ std::string meta_text(const Scenario& s) {
   toml::table mount{{"kappa_deg", s.mount.kappa_deg},
                     {"lever_arm_m", lever},
                     {"upside_down", s.mount.upside_down}};
+  if (s.mount.mirror_steps[1] >= s.mount.mirror_steps[0]) {
+    mount.insert("mirror_steps", toml::array{s.mount.mirror_steps[0], s.mount.mirror_steps[1]});
+    mount.insert("mirror_range_m", s.mount.mirror_range_m);
+    mount.insert("mirror_tilt_deg", toml::array{s.mount.mirror_tilt_deg[0], s.mount.mirror_tilt_deg[1]});
+  }
   toml::table scenario{{"name", s.name},
                        {"seed", static_cast<std::int64_t>(s.seed)},
                        {"file", s.file}};

@@ -93,6 +93,7 @@ class Collector : private hokuyo::ScipListener {
     for (int i = 0; i < s.count; ++i) {
       const int step = s.step_of(i);
       if (std::abs(scan_angle_rad(step)) > sel_.max_scan_angle_rad) continue;
+      if (config_.pipeline.mount.mirror.deflects(step)) continue;  // the mirror's rays: not kappa's
       if (((step - kFrontStep) % stride + stride) % stride >= s.cluster) continue;
       const std::uint32_t mm = s.range_mm[static_cast<std::size_t>(i)];
       if (mm < kMinValidRangeMm) continue;

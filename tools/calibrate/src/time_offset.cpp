@@ -92,7 +92,7 @@ OffsetResult estimate_time_offset(const RaysAtOffset& rays_at, const Mount& conf
     double total = 0.0;
     for (const GroundRay& r : rays) {
       const Eigen::Vector3d p =
-          r.p_ned + r.q_ned_body * (table.origin_body() + r.range_m * table.direction_body(r.step));
+          r.p_ned + r.q_ned_body * table.point_body(r.step, r.range_m);
       const double plane = d0 + sn * (p.x() - est.n_ref) + se * (p.y() - est.e_ref);
       const double loss = std::min((p.z() - plane) * (p.z() - plane), clip2);
       const std::int64_t k = std::clamp<std::int64_t>(

@@ -115,7 +115,8 @@ def pooled_height(runs) -> dict:
 
 def height_stats(truth_hag_m, height_m, valid, source, sigma_m=None, ground_rays=None) -> dict:
     """Height error statistics over the valid scans, and over those whose height
-    came from the ground model below the aircraft (source "terrain"); availability
+    came from the ground below the aircraft (source "terrain": the ground model,
+    or "mirror": rays a mirror turns down); availability
     over the scans that meet the ground and the sigma coverage of the valid scans.
 
     truth_hag_m, height_m: per scan (height_m NaN where not valid); valid: bool;
@@ -135,7 +136,7 @@ def height_stats(truth_hag_m, height_m, valid, source, sigma_m=None, ground_rays
     sigma = np.full(len(truth_hag_m), np.nan) if sigma_m is None else np.asarray(sigma_m, float)
     out.update(sigma_coverage(err[valid], sigma[valid]))
     out.update(_error_stats(err[valid], ""))
-    from_below = valid & (source == "terrain")
+    from_below = valid & ((source == "terrain") | (source == "mirror"))
     out.update(_error_stats(err[from_below], "terrain_"))
     out["terrain_scans"] = int(from_below.sum())
     shares = {}

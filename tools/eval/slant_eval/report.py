@@ -20,6 +20,8 @@ DECOY_SCENARIOS = ("imav2010-clutter", "decoys-side", "decoys-behind")
 # the per-scenario table judges, and the limits.
 PAPER_GROUP = "the paper's method"
 BEYOND_GROUP = "beyond the paper"
+# A mirror on the mount turns the scan's last steps to the ground below (the paper's outlook).
+MIRROR_SCENARIOS = ("mirror-hover", "mirror-slope-bias")
 HEIGHT_GROUP = "height"
 HEIGHT_TARGET_MODE = "ours"
 kAvailabilityMin = 0.99          # in every scenario
@@ -287,6 +289,19 @@ def targets(ctx) -> list:
     row(BEYOND_GROUP, "calibration: κ off by 1.5°, mount roll off by 1° (calibration-flat)", "—", "both within 0.1°",
         calibration)
 
+    mirrored = [n for n in MIRROR_SCENARIOS if n in ctx.scenarios]
+
+    def mirror_height(m):
+        vals = {n: (_height(ctx, n, m, "rmse_m"), _height(ctx, n, m, "max_m")) for n in mirrored}
+        rmse, mx = max(v[0] for v in vals.values()), max(v[1] for v in vals.values())
+        ok = math.isfinite(rmse) and rmse <= 0.03 and mx <= 0.10
+        text = f"{fmt(rmse, 3)} m, max {fmt(mx, 3)} m (" + ", ".join(
+            f"{n} {fmt(r, 3)} / {fmt(x, 3)}" for n, (r, x) in vals.items()) + ")"
+        return (text, PASS if ok else FAIL)
+
+    row(BEYOND_GROUP, "height with a mirror turning the last steps down (" + ", ".join(MIRROR_SCENARIOS) +
+        "; the worse): RMSE / max", "outlook", "≤ 0.03 m, max ≤ 0.10 m", need(MIRROR_SCENARIOS, mirror_height))
+
     names = list(ctx.scenarios)
 
     def every(key, describe, members=names):
@@ -511,7 +526,8 @@ def markdown(ctx, rows) -> str:
     L += ["## Height above ground (paper Figs. 7 and 8)", "",
           "Error = estimate − true height of the body origin above the ground directly below. "
           "**all valid**: every scan with a valid height; **from below**: only the scans whose height came "
-          "from the ground model under the aircraft (`height_source` = terrain), the rest being the per-scan "
+          "from the ground under the aircraft (`height_source` = terrain: the ground model, or mirror: the rays a "
+          "mirror on the mount turns down), the rest being the per-scan "
           "median of the ground ahead (`scan`) or the filter's prediction (`predicted`). Valid % counts every "
           "scan of the flight. The paper reports σ ≈ 0.15 m and max ≈ 0.5 m in simulation.", ""]
     body = []

@@ -76,6 +76,12 @@ struct MountSpec {
   bool upside_down = false;
   double vibration_deg = 0.0;  // amplitude of the scanner's roll and pitch vibration (not in nav)
   double vibration_hz = 23.0;  // its frequency (rotor)
+  // A mirror turning the steps mirror_steps to the ground below (no mirror
+  // while last < first): where the middle step's ray meets it, and the
+  // deflected ray's tilt from straight down, forward and right.
+  std::array<int, 2> mirror_steps{0, -1};
+  double mirror_range_m = 0.05;
+  std::array<double, 2> mirror_tilt_deg{0.0, 0.0};
 };
 
 struct NavSpec {

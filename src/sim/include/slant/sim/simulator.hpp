@@ -89,7 +89,8 @@ class Simulator {
   // Rays so far whose return (a range value, not a code) came from each object of
   // the scenario, in scenario order: how well the scanner sees each one.
   const std::vector<std::int64_t>& object_hits() const { return object_hits_; }
-  // Unit ray of a step in the body frame (FRD), from the mount.
+  // Unit ray of a step in the body frame (FRD), from the mount (after the
+  // mirror, for the steps it deflects).
   const Eigen::Vector3d& ray_body(int step) const {
     return ray_body_[static_cast<std::size_t>(step)];
   }
@@ -117,6 +118,10 @@ class Simulator {
   Rng nav_jitter_rng_;  // the navigation's time stamp jitter
   std::array<Eigen::Vector3d, slant::kMaxSteps> ray_lo_body_, ray_hi_body_;  // beam edges
   std::array<Eigen::Vector3d, slant::kMaxSteps> ray_body_;
+  // For the steps the mirror deflects: where the ray leaves it (from the
+  // scanner, body frame) and the path up to it, part of the range measured.
+  std::array<Eigen::Vector3d, slant::kMaxSteps> mirror_offset_body_;
+  std::array<double, slant::kMaxSteps> mirror_path_m_{};
   Eigen::Vector3d lever_arm_body_;
   std::vector<int> active_;  // primitives near the current scan; capacity fixed at start
   std::vector<std::int64_t> object_hits_;
