@@ -237,6 +237,38 @@ TEST_CASE("slant-calibrate: calib-flat with kappa 10.5 / roll 1.0 configured (tr
   check_loads(r.out, kappa->value, roll->value);
 }
 
+TEST_CASE("slant-calibrate: calib-mirror with the mirror 2 cm off and untilted configured "
+          "(true 5 cm, 1 deg forward, 0.5 deg left): its range and tilts") {
+  const std::string slog = record("scenarios/calib-mirror.toml", "mirror");
+  const std::string config = kOut + "mirror_config.toml";
+  write_text(config, "[mount]\nkappa_deg = 12.0\nmirror_steps = [1061, 1080]\nmirror_range_m = 0.03\n"
+                     "mirror_tilt_deg = [0.0, 0.0]\n");
+  const Run r = calibrate_mount(slog, "--config '" + config + "'", "mirror");
+  INFO(r.out << r.err);
+  REQUIRE(r.code == 0);
+  CHECK(has(r.out, "\nmirror_steps = [1061, 1080]  # as configured\n"));
+  const auto range = estimate(r.out, "mirror_range_m");
+  REQUIRE(range);
+  CHECK(range->configured == 0.03);
+  CHECK(std::abs(range->value - 0.05) < 0.015);
+  CHECK(std::abs(range->value - 0.05) < 4.0 * range->sigma);
+  CHECK(range->sigma < 0.01);
+  const std::regex tilt_line("\nmirror_tilt_deg = \\[([-0-9.]+), ([-0-9.]+)\\]  # ±([0-9.]+), ±([0-9.]+), configured");
+  std::smatch m;
+  REQUIRE(std::regex_search(r.out, m, tilt_line));
+  const double forward = std::stod(m[1]), right = std::stod(m[2]);
+  CHECK(std::abs(forward - 1.0) < 4.0 * std::stod(m[3]));
+  CHECK(std::abs(right + 0.5) < 4.0 * std::stod(m[4]));
+  CHECK(std::abs(forward - 1.0) < 0.8);
+  CHECK(std::abs(right + 0.5) < 0.8);
+  // Pasted into a configuration, the table keeps the mirror, at the estimate.
+  slant::Config c;
+  REQUIRE_NOTHROW(slant::apply_config(r.out, "slant-calibrate output", c));
+  CHECK(c.pipeline.mount.mirror.first_step == 1061);
+  CHECK(c.pipeline.mount.mirror.range_m == Approx(range->value).margin(1e-9));
+  CHECK(c.pipeline.mount.mirror.tilt_forward_rad * slant::kRadToDeg == Approx(forward).margin(1e-9));
+}
+
 TEST_CASE("slant-calibrate: with the true mount configured (the recording's meta) "
           "the corrections are ~0") {
   const std::string slog = record("scenarios/calib-flat.toml", "true");

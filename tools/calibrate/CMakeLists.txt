@@ -1,6 +1,7 @@
 # slant::calibrate — mount self-calibration over flat ground: ground
 # candidates from a recording, the estimator, the report; slant-calibrate.
 add_library(slant_calibrate
+  src/mirror_estimator.cpp
   src/mount_estimator.cpp
   src/recording_rays.cpp
   src/report.cpp

@@ -116,6 +116,7 @@ int main(int argc, char** argv) {
                  problems - kMaxProblemLines);
 
   EstimateResult est = estimate_mount(rays.rays, config.pipeline.mount, opt);
+  std::vector<GroundRay> mirror_rays = rays.mirror_rays;
   OffsetResult offset;
   if (est.ok && !no_time_offset) {
     // Every candidate offset reads the recording again (the problems were reported once).
@@ -137,10 +138,18 @@ int main(int argc, char** argv) {
                    log_path.c_str(), offset.message.c_str());
     } else if (offset.observable) {
       // The mount as it is with the estimated offset applied.
-      const EstimateResult at = estimate_mount(rays_at(offset.value_ms), config.pipeline.mount, opt);
-      if (at.ok) est = at;
+      CollectOptions c = collect;
+      c.attitude_offset_ns = offset_ns(offset.value_ms);
+      RayCollection at_offset = collect_ground_rays(reader, config, c);
+      const EstimateResult at = estimate_mount(at_offset.rays, config.pipeline.mount, opt);
+      if (at.ok) {
+        est = at;
+        mirror_rays = std::move(at_offset.mirror_rays);
+      }
     }
   }
+  MirrorEstimate mirror;
+  if (est.ok && config.pipeline.mount.mirror.present()) mirror = estimate_mirror(mirror_rays, est, opt);
   if (!est.ok) {
     std::fprintf(stderr, "slant-calibrate: %s: nothing to calibrate from: %s\n", log_path.c_str(),
                  est.message.c_str());
@@ -154,6 +163,7 @@ int main(int argc, char** argv) {
   in.configured = &config;
   in.options = &opt;
   if (!no_time_offset && offset.ok) in.offset = &offset;
+  if (config.pipeline.mount.mirror.present()) in.mirror = &mirror;
   const std::string text = format_report(in);
   std::fwrite(text.data(), 1, text.size(), stdout);
   return std::fflush(stdout) == 0 ? 0 : 1;

@@ -21,6 +21,7 @@ struct Candidate {
   int step;
   double range_m;
   std::int64_t t_ns;
+  bool mirrored;
 };
 
 struct PendingScan {
@@ -92,16 +93,17 @@ class Collector : private hokuyo::ScipListener {
     const int stride = std::max(1, sel_.step_stride);
     for (int i = 0; i < s.count; ++i) {
       const int step = s.step_of(i);
-      if (std::abs(scan_angle_rad(step)) > sel_.max_scan_angle_rad) continue;
-      if (config_.pipeline.mount.mirror.deflects(step)) continue;  // the mirror's rays: not kappa's
-      if (((step - kFrontStep) % stride + stride) % stride >= s.cluster) continue;
+      // The mirror's rays are not kappa's: all of them, for the mirror's own fit.
+      const bool mirrored = config_.pipeline.mount.mirror.deflects(step);
+      if (!mirrored && std::abs(scan_angle_rad(step)) > sel_.max_scan_angle_rad) continue;
+      if (!mirrored && ((step - kFrontStep) % stride + stride) % stride >= s.cluster) continue;
       const std::uint32_t mm = s.range_mm[static_cast<std::size_t>(i)];
       if (mm < kMinValidRangeMm) continue;
       const double range_m = mm * 1e-3;
       if (range_m > config_.pipeline.max_range_m) continue;
       if (config_.pipeline.self_hit.masks(step, range_m)) continue;
       const std::int64_t t = t_step0 + step * s.step_period_ns;
-      p.rays[static_cast<std::size_t>(p.n++)] = Candidate{step, range_m, t};
+      p.rays[static_cast<std::size_t>(p.n++)] = Candidate{step, range_m, t, mirrored};
       p.t_last_ns = std::max(p.t_last_ns, t);
     }
   }
@@ -149,16 +151,18 @@ class Collector : private hokuyo::ScipListener {
       ++out_.counters.scans_turning;
       return;
     }
-    const std::size_t start = out_.rays.size();
+    const std::size_t start = out_.rays.size(), mirror_start = out_.mirror_rays.size();
     for (int i = 0; i < p.n; ++i) {
       const Candidate& c = p.rays[static_cast<std::size_t>(i)];
       Pose pose;
       if (nav_.pose_at(c.t_ns, pose, sel_.attitude_offset_ns) != PoseStatus::kOk) {
         out_.rays.resize(start);
+        out_.mirror_rays.resize(mirror_start);
         ++out_.counters.scans_without_nav;
         return;
       }
-      out_.rays.push_back(GroundRay{p.index, c.step, c.range_m, pose.q_ned_body, pose.p_ned});
+      (c.mirrored ? out_.mirror_rays : out_.rays)
+          .push_back(GroundRay{p.index, c.step, c.range_m, pose.q_ned_body, pose.p_ned});
     }
     if (out_.rays.size() > sel_.max_rays) thin();
   }
@@ -167,9 +171,9 @@ class Collector : private hokuyo::ScipListener {
   void thin() {
     stride_ *= 2;
     const int s = stride_;
-    out_.rays.erase(std::remove_if(out_.rays.begin(), out_.rays.end(),
-                                   [s](const GroundRay& r) { return r.scan % s != 0; }),
-                    out_.rays.end());
+    for (std::vector<GroundRay>* rays : {&out_.rays, &out_.mirror_rays})
+      rays->erase(std::remove_if(rays->begin(), rays->end(), [s](const GroundRay& r) { return r.scan % s != 0; }),
+                  rays->end());
   }
 
   const Config& config_;

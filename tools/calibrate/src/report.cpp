@@ -204,6 +204,37 @@ std::string format_report(const ReportInput& in) {
                   cfg.lever_arm_body.z());
   }
   if (cfg.upside_down) o += "upside_down = true  # as configured\n";
+  if (cfg.mirror.present()) {
+    const Mirror& m = cfg.mirror;
+    o += format("mirror_steps = [%d, %d]  # as configured\n", m.first_step, m.last_step);
+    const MirrorEstimate* me = in.mirror && in.mirror->ok ? in.mirror : nullptr;
+    if (!me) {
+      o += format("mirror_range_m = %.4f  # as configured: not estimated (%s)\n", m.range_m,
+                  in.mirror ? in.mirror->message.c_str() : "not asked");
+      o += format("mirror_tilt_deg = [%.3f, %.3f]  # as configured\n", deg(m.tilt_forward_rad),
+                  deg(m.tilt_right_rad));
+    } else {
+      if (me->range_m.estimated)
+        o += format("mirror_range_m = %.4f  # ±%.4f, configured %.4f (%zu of %zu returns by way of the mirror, "
+                    "residual %.3f m rms)\n",
+                    me->range_m.value, me->range_m.sigma, m.range_m, me->rays_used, me->rays, me->residual_rms_m);
+      else
+        o += format("mirror_range_m = %.4f  # as configured: not observable in this flight (±%s m): the mirror's "
+                    "returns scatter too much about the ground plane (residual %.3f m rms)\n",
+                    m.range_m, loose(me->range_m.sigma).c_str(), me->residual_rms_m);
+      const bool tilts = me->tilt_forward_rad.estimated && me->tilt_right_rad.estimated;
+      if (tilts)
+        o += format("mirror_tilt_deg = [%.3f, %.3f]  # ±%.3f, ±%.3f, configured [%.3f, %.3f]\n",
+                    deg(me->tilt_forward_rad.value), deg(me->tilt_right_rad.value), deg(me->tilt_forward_rad.sigma),
+                    deg(me->tilt_right_rad.sigma), deg(m.tilt_forward_rad), deg(m.tilt_right_rad));
+      else
+        o += format("mirror_tilt_deg = [%.3f, %.3f]  # as configured: not observable in this flight (±%s, ±%s deg): "
+                    "a vertical ray's length changes with its tilt only to second order, and the tilt stayed "
+                    "within %.1f deg; fly over the flat ground with more pitch and roll sway\n",
+                    deg(m.tilt_forward_rad), deg(m.tilt_right_rad), loose(deg(me->tilt_forward_rad.sigma)).c_str(),
+                    loose(deg(me->tilt_right_rad.sigma)).c_str(), deg(e.max_tilt_rad));
+    }
+  }
 
   // The navigation's time offset, in the table of the key that applies it.
   if (in.offset) {

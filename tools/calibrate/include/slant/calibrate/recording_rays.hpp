@@ -49,6 +49,7 @@ struct RayCounters {
 
 struct RayCollection {
   std::vector<GroundRay> rays;
+  std::vector<GroundRay> mirror_rays;  // every return by way of the configured mirror
   RayCounters counters;
 };
 

@@ -5,6 +5,7 @@
 // out with a comment saying why; the data and the ground plane as comments.
 #include <string>
 
+#include "slant/calibrate/mirror_estimator.hpp"
 #include "slant/calibrate/mount_estimator.hpp"
 #include "slant/calibrate/recording_rays.hpp"
 #include "slant/calibrate/time_offset.hpp"
@@ -22,6 +23,8 @@ struct ReportInput {
   // The navigation's time offset: printed as a [pipeline] table after
   // [mount]; null: not estimated (--no-time-offset).
   const OffsetResult* offset = nullptr;
+  // The mirror's fit, printed in [mount] after the mount's keys; null: no mirror.
+  const MirrorEstimate* mirror = nullptr;
 };
 
 std::string format_report(const ReportInput& in);
