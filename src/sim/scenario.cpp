@@ -178,6 +178,7 @@ void read_sensor(Reader& r, const toml::table& t, SensorSpec& s) {
     else if (k == "first_step") s.first_step = r.small_integer(v, key);
     else if (k == "last_step") s.last_step = r.small_integer(v, key);
     else if (k == "range_sigma_m") s.range_sigma_m = r.number(v, key);
+    else if (k == "range_bias_m") s.range_bias_m = r.number(v, key);
     else if (k == "max_range_m") s.max_range_m = r.number(v, key);
     else if (k == "min_range_m") s.min_range_m = r.number(v, key);
     else if (k == "dropout") s.dropout = r.number(v, key);
@@ -406,6 +407,7 @@ void check(const Scenario& s, const std::string& file,
                                   " is after last_step " + std::to_string(sn.last_step));
   non_negative(sn.range_sigma_m, "sensor.range_sigma_m");
   if (sn.range_sigma_m > 10.0) fail("sensor.range_sigma_m", "more than 10 m of range noise");
+  within(sn.range_bias_m, -0.5, 0.5, "sensor.range_bias_m");
   positive(sn.max_range_m, "sensor.max_range_m");
   if (sn.max_range_m > 262.0)
     fail("sensor.max_range_m", "more than the 18-bit range field holds (262 m)");

@@ -342,7 +342,7 @@ void Simulator::make_scan(std::int64_t index, SimScan& out) {
     out.last_hit[ks] = World::kHitNothing;
     if (dist_m != kNoHit) {
       const bool dropped = sn.dropout > 0.0 && range_rng_.uniform() < sn.dropout;
-      const double noisy_mm = (mirror_path_m_[ks] + dist_m + sn.range_sigma_m * range_rng_.normal()) * 1000.0;
+      const double noisy_mm = (mirror_path_m_[ks] + dist_m + sn.range_bias_m + sn.range_sigma_m * range_rng_.normal()) * 1000.0;
       const double mm = std::nearbyint(noisy_mm);
       if (dropped || lost || mm > max_range_mm) value = no_object;
       else if (mm < min_range_mm || mm <= 5.0) value = too_near;  // 1..5 are codes

@@ -55,6 +55,7 @@ struct SensorSpec {
   int first_step = 0;
   int last_step = 1080;
   double range_sigma_m = 0.01;
+  double range_bias_m = 0.0;  // the unit's systematic range error (colour, calibration): every range
   double max_range_m = 30.0;
   double min_range_m = 0.023;
   double dropout = 0.0;
