@@ -148,10 +148,13 @@ faults: build
 
 # The closed loop with ArduPilot SITL, by hand (tools/sitl/README.md):
 #   make sitl-check SITL=PATH/arducopter [RUNS=20]
-.PHONY: sitl-check
+#   make sitl-slope SITL=PATH/arducopter [RUNS=5]   (surface tracking up a 5 deg slope)
+.PHONY: sitl-check sitl-slope
 RUNS ?= 20
+sitl-slope: SITL_ARGS = --slope-deg 5
+sitl-slope: sitl-check
 sitl-check:
 	@[ -n "$(SITL)" ] || { echo "sitl-check: give SITL=PATH/arducopter (an ArduCopter SITL binary)"; exit 2; }
 	cmake --build $(BUILD) --target slantd slant-emulator slant_mavlink_python -j $(JOBS)
 	$(VENV)/bin/python tools/sitl/sitl_check.py --sitl $(SITL) --bin $(BUILD)/bin \
-	  --dialect $(BUILD)/mavlink-py --runs $(RUNS)
+	  --dialect $(BUILD)/mavlink-py --runs $(RUNS) $(SITL_ARGS)

@@ -118,7 +118,6 @@ TerrainQuery TerrainGrid::ground_below(double n, double e, double line_sigma_m) 
     const double d = mean - (x(0) + x(1) * pos.x() + x(2) * pos.y());
     res += w * d * d;
   });
-  const double cell_var = res / wsum + var_within / wsum / 16.0;
   q.ok = true;
   q.ground_d = x(0);
   q.slope_n = x(1);
@@ -127,7 +126,6 @@ TerrainQuery TerrainGrid::ground_below(double n, double e, double line_sigma_m) 
   // plane (a step's edge within the radius, bumps): not averaged down.
   const double noise_var = line_sigma_m > 0.0 ? cell_noise / wsum : var_within / wsum / 16.0;
   const double misfit_var = std::max(0.0, res / wsum - noise_var);
-  q.sigma_m = std::sqrt(cell_var / std::max(1.0, q.cells / 3.0) + misfit_var);
   q.misfit_m = std::sqrt(misfit_var);
   // Lines closer than 0.1 m (a hover, a slow pass) add no independent error.
   q.scans = static_cast<int>(std::min<double>(static_cast<double>(scan_hi - scan_lo + 1), 2.0 * r / 0.1));

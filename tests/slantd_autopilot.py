@@ -37,6 +37,8 @@ import time
 import tty
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "tools", "pylib"))
+from slant_ports import free_port  # noqa: E402
 from slantd_peer import (SCENARIO_CLIMB, SCENARIO_LEVEL, REALTIME, Dialect, NavTruth, Proc, check,  # noqa: E402
                          exit_code, write)
 
@@ -270,10 +272,7 @@ def run(args, dialect, mode):
         ap.open_pty(telem)
         spec = f"serial:{telem}:921600"
     else:
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-        probe.close()
+        port = free_port()
         spec = f"udp:127.0.0.1:{port}"
         ap.open_udp(("127.0.0.1", port))
     config = write(os.path.join(work, "slantd.toml"),
@@ -365,13 +364,6 @@ def run_pose_from(args, dialect):
     bin_dir, work = args["bin"], args["work"]
     d = dialect.m
     mav = d.MAVLink(None, srcSystem=1, srcComponent=1)
-
-    def free_port():
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-        probe.close()
-        return port
 
     emu_port, slantd_port = free_port(), free_port()
     to_emu = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -27,7 +27,7 @@ TEST_CASE("the ground below is read from the plane through the cells around it")
   CHECK(q.ground_d == Approx(sloped_d(1.0)).margin(0.002));
   CHECK(q.slope_n == Approx(-std::tan(5.0 * 3.14159265358979 / 180.0)).margin(1e-3));
   CHECK(q.slope_e == Approx(0.0).margin(1e-3));
-  CHECK(q.sigma_m < 0.01);
+  CHECK(q.misfit_m < 0.01);
 }
 
 TEST_CASE("one-sided data on a slope still gives the ground at the centre") {

@@ -36,7 +36,6 @@ struct TerrainRise {
 struct TerrainQuery {
   bool ok = false;
   double ground_d = 0.0;  // ground's down coordinate below the query point [m]
-  double sigma_m = 0.0;   // its standard uncertainty (from the cells' scatter, and the misfit)
   double misfit_m = 0.0;  // how far the cells depart from the plane beyond their own noise
   double slope_n = 0.0;   // d(ground_d)/dn of the local plane (down per metre north)
   double slope_e = 0.0;   // d(ground_d)/de

@@ -40,7 +40,9 @@ from collections import Counter
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 sys.path.insert(0, os.path.join(ROOT, "tools", "import"))
+sys.path.insert(0, os.path.join(ROOT, "tools", "pylib"))
 import slog_scip  # noqa: E402  (the recording reader)
+from slant_ports import free_port  # noqa: E402
 
 SCENARIO = os.path.join(ROOT, "scenarios", "imav2010.toml")
 T_FAULT = 5.0  # s after the emulator starts: slantd streams well before
@@ -68,22 +70,6 @@ def events(log):
 
 
 # --- processes
-
-def free_udp_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
-def free_tcp_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
 
 class Reader(threading.Thread):
     """Collects a stream's lines with their arrival time."""
@@ -174,7 +160,7 @@ def run_row(binp, work, row):
     name = row["name"]
     d = tempfile.mkdtemp(prefix=name.replace(" ", "_").replace("/", "_") + "-", dir=work)
     duration = row.get("duration", 14.0)
-    nav_port = free_udp_port()
+    nav_port = free_port("udp")
     relay = NavRelay(nav_port)
     listener = OutListener()
     link = os.path.join(d, "utm")
@@ -184,7 +170,7 @@ def run_row(binp, work, row):
     if row.get("faults"):
         emu_cmd += ["--faults", row["faults"]]
     if row.get("tcp"):
-        tcp_port = free_tcp_port()
+        tcp_port = free_port("tcp")
         emu_cmd += ["--tcp", f"127.0.0.1:{tcp_port}"]
         scanner = f'tcp = "127.0.0.1:{tcp_port}"'
     else:

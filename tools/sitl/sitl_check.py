@@ -32,6 +32,8 @@ import time
 from pymavlink import mavutil
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(HERE), "pylib"))
+from slant_ports import free_port  # noqa: E402
 GATE_WIDTH = 6.0
 PILLAR_HALF = 0.05
 ALT = 3.0
@@ -46,20 +48,14 @@ SERIAL2_PROTOCOL 2
 SIM_WIND_SPD 5
 SIM_WIND_TURB 2
 WPNAV_SPEED 200
+SURFTRAK_TC 0.3
 """
 
 
-def free_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
-
-
-def world(distance, bearing):
+def world(distance, bearing, slope_deg=0.0):
     """The scenario: the gate `distance` m from home on `bearing` (rad from north), its
-    line across the bearing; returns (toml, left, right, centre)."""
+    line across the bearing, over ground rising `slope_deg` along the bearing from home
+    (the home's ground level); returns (toml, left, right, centre)."""
     cn, ce = distance * math.cos(bearing), distance * math.sin(bearing)
     # the line across: perpendicular to the bearing
     ln, le = -math.sin(bearing), math.cos(bearing)
@@ -75,6 +71,9 @@ range_sigma_m = 0.01
 [mount]
 kappa_deg = 12.0
 lever_arm_m = [0.0, 0.0, -0.2]
+[ground]
+slope_deg = {slope_deg:.3f}
+slope_dir_deg = {math.degrees(bearing):.3f}
 [[object]]
 kind = "box"
 center = [{left[0]:.3f}, {left[1]:.3f}]
@@ -116,7 +115,7 @@ def defaults_path(sitl):
 
 
 def run_once(args, index, distance, bearing, work):
-    text, left, right, centre = world(distance, bearing)
+    text, left, right, centre = world(distance, bearing, args.slope_deg)
     scenario = os.path.join(work, "world.toml")
     with open(scenario, "w") as f:
         f.write(text)
@@ -157,11 +156,15 @@ def run_once(args, index, distance, bearing, work):
         m = mavutil.mavlink_connection("tcp:127.0.0.1:5760", source_system=255,
                                        source_component=190)
         m.wait_heartbeat(timeout=30)
-        for msgid, us in ((32, 50000), (173, 50000), (132, 100000)):
+        for msgid, us in ((32, 50000), (30, 50000), (173, 50000), (132, 100000)):
             m.mav.command_long_send(1, 1, 511, 0, msgid, us, 0, 0, 0, 0, 0)
         for name in ("SIM_WIND_SPD", "SIM_WIND_TURB", "RNGFND1_TYPE", "PRX1_TYPE"):
             m.param_fetch_one(name)  # the answers go in the result: what SITL really ran with
-        track, ranges, ours, prox, gates = [], [], [], [], []
+        track, ranges, ours, prox, gates, yaws = [], [], [], [], [], []
+        phases = []  # (start time, name): what the mission is doing from then on
+
+        def phase(name):
+            phases.append((time.monotonic(), name))
 
         def pump(t_end, until=None):
             while time.monotonic() < t_end:
@@ -171,6 +174,8 @@ def run_once(args, index, distance, bearing, work):
                     kind = msg.get_type()
                     if kind == "LOCAL_POSITION_NED":
                         track.append((now, msg.x, msg.y, msg.z))
+                    elif kind == "ATTITUDE":
+                        yaws.append((now, msg.yaw))
                     elif kind == "RANGEFINDER":
                         ranges.append((now, msg.distance))
                     elif kind == "PARAM_VALUE" and msg.param_id in (
@@ -211,8 +216,11 @@ def run_once(args, index, distance, bearing, work):
             return result
         m.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0,
                                 0, ALT)
+        phase("climb")
         pump(time.monotonic() + 30, lambda: track and -track[-1][3] > ALT - 0.3)
-        pump(time.monotonic() + 3)  # hover
+        phase("hover")
+        pump(time.monotonic() + 3)
+        phase("cruise")
 
         def target(n, e, yaw):
             m.mav.set_position_target_local_ned_send(
@@ -221,6 +229,9 @@ def run_once(args, index, distance, bearing, work):
 
         def confirmed():
             return gates and gates[-1][1].state in (2, 3)
+
+        if args.slope_deg:
+            return fly_slope(args, m, pump, track, bearing, result, ranges, ours, phases, target)
 
         # Creep along the bearing until the gate is confirmed.
         t_search = time.monotonic() + 60
@@ -269,29 +280,123 @@ def run_once(args, index, distance, bearing, work):
         if not result["passed"]:
             result["why"] = "no crossing" if crossing is None else (
                 "outside the pillars" if not between else "too close to a pillar")
-        # Rangefinder against slant's height (nearest in time, within 0.1 s), in flight.
-        comp = []
-        for t, d in ranges:
-            if d < 1.0:
-                continue
-            best = min(ours, key=lambda o: abs(o[0] - t), default=None)
-            if best and abs(best[0] - t) < 0.1 and best[2]:
-                comp.append((d - best[1], best[2]))
-        if comp:
-            result["rangefinder_n"] = len(comp)
-            result["rangefinder_within_sigma"] = sum(abs(e) <= s for e, s in comp) / len(comp)
-            result["rangefinder_within_2sigma"] = sum(abs(e) <= 2 * s for e, s in comp) / len(comp)
-            result["rangefinder_worst_m"] = max(abs(e) for e, _ in comp)
-        if prox:
-            sectors = {}
-            for _, o, d in prox[-200:]:
-                sectors.setdefault(o, []).append(d)
-            result["proximity_sectors"] = {o: min(v) for o, v in sectors.items()}
+        compare_rangefinder(ranges, ours, phases, result)
+        compare_proximity(prox, track, yaws, (left, right), lambda p: side(p) < -1.0, result)
+        prox_ok = result.get("proximity_n", 0) == 0 or result["proximity_within_0.5m"] >= 0.8
+        if result["passed"] and not prox_ok:
+            result["passed"] = False
+            result["why"] = "proximity sectors off the pillars"
         return result
     finally:
         for p in reversed(procs):
             p.stop()
         out.close()
+
+
+def nearest(samples, t, within=0.1):
+    """The sample (time first) nearest to t, if within `within` s."""
+    best = min(samples, key=lambda o: abs(o[0] - t), default=None)
+    return best if best is not None and abs(best[0] - t) <= within else None
+
+
+def phase_at(phases, t):
+    name = None
+    for start, n in phases:
+        if start <= t:
+            name = n
+    return name
+
+
+def compare_rangefinder(ranges, ours, phases, result):
+    """The vehicle's RANGEFINDER against slant's DISTANCE_SENSOR (nearest in time within
+    0.1 s), over 1 m: within sigma, 2 sigma and the worst, in all and per mission phase."""
+    comp = []
+    for t, d in ranges:
+        best = nearest(ours, t)
+        if d >= 1.0 and best and best[2]:
+            comp.append((phase_at(phases, t), d - best[1], best[2]))
+    for name in [None] + sorted({c[0] for c in comp if c[0]}):
+        part = [c for c in comp if name is None or c[0] == name]
+        if not part:
+            continue
+        key = "rangefinder" + (f"_{name}" if name else "")
+        result[key + "_n"] = len(part)
+        result[key + "_within_sigma"] = sum(abs(e) <= s for _, e, s in part) / len(part)
+        result[key + "_within_2sigma"] = sum(abs(e) <= 2 * s for _, e, s in part) / len(part)
+        result[key + "_worst_m"] = max(abs(e) for _, e, _ in part)
+
+
+def compare_proximity(prox, track, yaws, pillars, when, result):
+    """ArduPilot's proximity sectors (its DISTANCE_SENSOR, orientation 0-7: 45 deg sectors
+    from the nose) against the truth: for each report of a sector that holds a pillar
+    between 1.5 and 12 m away (at the vehicle's position and yaw of that moment), the
+    distance ArduPilot reports against the pillar's; `when(track point)` picks the stretch
+    (before the gate)."""
+    errors = []
+    for t, orientation, d in prox:
+        p, y = nearest(track, t), nearest(yaws, t)
+        if p is None or y is None or orientation > 7 or not when(p):
+            continue
+        for q in pillars:
+            true_d = math.hypot(q[0] - p[1], q[1] - p[2]) - PILLAR_HALF
+            if not 1.5 <= true_d <= 12.0:
+                continue
+            rel = math.degrees(math.atan2(q[1] - p[2], q[0] - p[1]) - y[1])
+            sector = int(round(rel / 45.0)) % 8
+            # Near a sector's edge the pillar may count in its neighbour: compare only inside.
+            if sector == orientation and abs((rel - 45.0 * sector + 180.0) % 360.0 - 180.0) < 17.5:
+                errors.append(d - true_d)
+    result["proximity_n"] = len(errors)
+    if errors:
+        result["proximity_within_0.5m"] = sum(abs(e) <= 0.5 for e in errors) / len(errors)
+        result["proximity_median_error_m"] = sorted(errors)[len(errors) // 2]
+
+
+def fly_slope(args, m, pump, track, bearing, result, ranges, ours, phases, target):
+    """Surface tracking: turn to the bearing, switch to LOITER (ArduCopter tracks the
+    surface there with its rangefinder, which is slant's DISTANCE_SENSOR) and fly
+    forward on the pitch stick (RC override) up the scenario's slope; the truth height
+    above the sloped ground must stay near the height held when tracking began."""
+    _, n0, e0, _ = track[-1]
+    target(n0, e0, bearing)
+    pump(time.monotonic() + 4)
+    m.mav.set_mode_send(1, mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 5)  # LOITER
+    grade = math.tan(math.radians(args.slope_deg))
+
+    def height(p):  # above the scenario's ground, rising along the bearing from home
+        return -p[3] - grade * (p[1] * math.cos(bearing) + p[2] * math.sin(bearing))
+
+    t_hold = time.monotonic() + 3
+    while time.monotonic() < t_hold:
+        m.mav.rc_channels_override_send(1, 1, 1500, 1500, 1500, 1500, 0, 0, 0, 0)
+        pump(time.monotonic() + 0.1)
+    held = height(track[-1])
+    phases.append((time.monotonic(), "slope"))
+    t_start = time.monotonic()
+    heights, slant_errors = [], []
+    while time.monotonic() < t_start + args.slope_s:
+        m.mav.rc_channels_override_send(1, 1, 1500, 1350, 1500, 1500, 0, 0, 0, 0)
+        pump(time.monotonic() + 0.1)
+        heights.append(height(track[-1]))
+        ours_now = nearest(ours, track[-1][0])
+        if ours_now:  # slant's height (the body's, tilt-corrected as sent) against the truth
+            slant_errors.append(ours_now[1] - heights[-1])
+    _, n1, e1, _ = track[-1]
+    along = (n1 - n0) * math.cos(bearing) + (e1 - e0) * math.sin(bearing)
+    result["slope_climbed_m"] = grade * along
+    result["slope_height_held_m"] = held
+    result["slope_height_range_m"] = (min(heights), max(heights))
+    result["slope_worst_m"] = max(abs(h - held) for h in heights)
+    result["slope_heights_m"] = [round(h, 2) for h in heights[::10]]
+    if slant_errors:
+        result["slope_slant_error_worst_m"] = max(abs(e) for e in slant_errors)
+        result["slope_slant_error_median_m"] = sorted(slant_errors)[len(slant_errors) // 2]
+    compare_rangefinder(ranges, ours, phases, result)
+    result["passed"] = bool(result["slope_climbed_m"] >= 1.0 and result["slope_worst_m"] <= args.slope_tolerance_m)
+    if not result["passed"]:
+        result["why"] = ("climbed too little" if result["slope_climbed_m"] < 1.0
+                         else "did not hold its height above the slope")
+    return result
 
 
 def main():
@@ -302,6 +407,12 @@ def main():
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--keep", help="keep each run's logs under this directory")
+    ap.add_argument("--slope-deg", type=float, default=0.0,
+                    help="surface tracking instead of the gate: the ground rises this much along "
+                         "the bearing, and the vehicle flies up it in LOITER")
+    ap.add_argument("--slope-s", type=float, default=20.0, help="seconds of flight up the slope")
+    ap.add_argument("--slope-tolerance-m", type=float, default=0.5,
+                    help="largest departure from the held height above the slope for a pass")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     results = []
@@ -319,7 +430,8 @@ def main():
             shutil.copytree(work, os.path.join(args.keep, f"run{i}"), dirs_exist_ok=True)
         shutil.rmtree(work, ignore_errors=True)
     passed = sum(1 for r in results if r.get("passed"))
-    print(f"sitl-check: {passed} of {len(results)} runs through the gate "
+    what = "held their height up the slope" if args.slope_deg else "through the gate"
+    print(f"sitl-check: {passed} of {len(results)} runs {what} "
           f"({time.strftime('%Y-%m-%d', time.gmtime())})")
     return 0 if passed >= 0.95 * len(results) else 1
 
