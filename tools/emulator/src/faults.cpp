@@ -1,6 +1,7 @@
 #include "slant/emulator/faults.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cstdlib>
 #include <sstream>
 #include <stdexcept>
@@ -18,6 +19,26 @@ double number(const std::string& text, const std::string& item) {
   }
   return v;
 }
+
+// What follows a fault's ':' in NAME@T[:X].
+enum class Extra { kNone, kDuration, kStatus };
+
+struct FaultKind {
+  const char* name;
+  FaultEvent::Kind kind;
+  Extra extra;
+  double default_duration_s;
+};
+
+constexpr std::array<FaultKind, 7> kFaults = {{
+    {"unplug", FaultEvent::Kind::kUnplug, Extra::kDuration, 1.0},
+    {"hang", FaultEvent::Kind::kHang, Extra::kDuration, 2.0},
+    {"reboot", FaultEvent::Kind::kReboot, Extra::kDuration, 1.0},
+    {"burst", FaultEvent::Kind::kBurst, Extra::kDuration, 0.1},
+    {"reset", FaultEvent::Kind::kReset, Extra::kNone, 0.0},
+    {"stall", FaultEvent::Kind::kStall, Extra::kNone, 0.0},
+    {"status", FaultEvent::Kind::kStatus, Extra::kStatus, 0.0},
+}};
 
 }  // namespace
 
@@ -60,36 +81,25 @@ FaultPlan parse_faults(const std::string& spec) {
       extra = when.substr(colon + 1);
       when = when.substr(0, colon);
     }
-    FaultEvent e;
-    e.at_s = number(when, item);
-    if (name == "unplug") {
-      e.kind = FaultEvent::Kind::kUnplug;
-      e.duration_s = extra.empty() ? 1.0 : number(extra, item);
-    } else if (name == "hang") {
-      e.kind = FaultEvent::Kind::kHang;
-      e.duration_s = extra.empty() ? 2.0 : number(extra, item);
-    } else if (name == "reboot") {
-      e.kind = FaultEvent::Kind::kReboot;
-      e.duration_s = extra.empty() ? 1.0 : number(extra, item);
-    } else if (name == "burst") {
-      e.kind = FaultEvent::Kind::kBurst;
-      e.duration_s = extra.empty() ? 0.1 : number(extra, item);
-    } else if (name == "reset") {
-      e.kind = FaultEvent::Kind::kReset;
-      if (!extra.empty()) {
-        throw std::invalid_argument("--faults: '" + item + "': reset takes no duration");
-      }
-    } else if (name == "stall") {
-      e.kind = FaultEvent::Kind::kStall;
-      if (!extra.empty()) throw std::invalid_argument("--faults: '" + item + "': stall takes no duration");
-    } else if (name == "status") {
-      e.kind = FaultEvent::Kind::kStatus;
-      e.status = extra.empty() ? "21" : extra;
-      if (e.status.size() != 2) {
-        throw std::invalid_argument("--faults: '" + item + "': a status is two characters");
-      }
-    } else {
+    const auto fault = std::find_if(kFaults.begin(), kFaults.end(), [&](const FaultKind& f) { return name == f.name; });
+    if (fault == kFaults.end())
       throw std::invalid_argument("--faults: '" + item + "': unknown fault '" + name + "'");
+    FaultEvent e;
+    e.kind = fault->kind;
+    e.at_s = number(when, item);
+    switch (fault->extra) {
+      case Extra::kNone:
+        if (!extra.empty())
+          throw std::invalid_argument("--faults: '" + item + "': " + name + " takes no duration");
+        break;
+      case Extra::kDuration:
+        e.duration_s = extra.empty() ? fault->default_duration_s : number(extra, item);
+        break;
+      case Extra::kStatus:
+        e.status = extra.empty() ? "21" : extra;
+        if (e.status.size() != 2)
+          throw std::invalid_argument("--faults: '" + item + "': a status is two characters");
+        break;
     }
     plan.events.push_back(e);
   }
