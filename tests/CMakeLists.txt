@@ -205,6 +205,8 @@ slantd_cli_test(bad_output_address 1 "out_udp.*not a numeric IP:PORT"
                 --sim ${PROJECT_SOURCE_DIR}/scenarios/imav2010.toml --out-udp nonsense)
 slantd_cli_test(sim_uses_the_scenario_mount 0 "kappa_deg = 6$"
                 --sim ${PROJECT_SOURCE_DIR}/scenarios/kappa6-2m.toml --print-config)
+slantd_cli_test(sim_uses_the_scenario_mirror 0 "^mirror_steps = \\[0, 19\\]$"
+                --sim ${PROJECT_SOURCE_DIR}/scenarios/mirror-hover.toml --print-config)
 slantd_cli_test(print_config_round_trips 0 "^fifo_priority = 50$"
                 --config ${PROJECT_SOURCE_DIR}/apps/slantd/slantd.toml --print-config)
 # [realtime] asked for, the rights not there: one clear line each, and slantd runs on.

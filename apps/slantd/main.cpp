@@ -86,11 +86,7 @@ int main(int argc, char** argv) {
     try {
       const slant::sim::Scenario scenario = slant::sim::load_scenario(sim_path);
       // The simulated scanner is mounted as the scenario says.
-      config.pipeline.mount.kappa_rad = scenario.mount.kappa_deg * slant::kDegToRad;
-      config.pipeline.mount.lever_arm_body =
-          Eigen::Vector3d(scenario.mount.lever_arm_m[0], scenario.mount.lever_arm_m[1],
-                          scenario.mount.lever_arm_m[2]);
-      config.pipeline.mount.upside_down = scenario.mount.upside_down;
+      config.pipeline.mount = slant::sim::mount_of(scenario.mount);
       config.scanner.timestamp_at =
           scenario.sensor.timestamp_at == slant::sim::TimestampAt::kRear ? "rear" : "step0";
     } catch (const std::exception& e) {

@@ -5,7 +5,7 @@ add_library(slant::scenario ALIAS slant_scenario)
 target_include_directories(slant_scenario PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(slant_scenario PRIVATE tomlplusplus::tomlplusplus)
+target_link_libraries(slant_scenario PUBLIC slant::core PRIVATE tomlplusplus::tomlplusplus)
 slant_warnings(slant_scenario)
 
 add_library(slant_sim random.cpp world.cpp trajectory.cpp simulator.cpp)

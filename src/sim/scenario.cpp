@@ -581,4 +581,17 @@ Scenario load_scenario(const std::string& path) {
   return parse_scenario(text.str(), path);
 }
 
+slant::Mount mount_of(const MountSpec& spec) {
+  slant::Mount m;
+  m.kappa_rad = spec.kappa_deg * slant::kDegToRad;
+  m.lever_arm_body = Eigen::Vector3d(spec.lever_arm_m[0], spec.lever_arm_m[1], spec.lever_arm_m[2]);
+  m.upside_down = spec.upside_down;
+  m.mirror.first_step = spec.mirror_steps[0];
+  m.mirror.last_step = spec.mirror_steps[1];
+  m.mirror.range_m = spec.mirror_range_m;
+  m.mirror.tilt_forward_rad = spec.mirror_tilt_deg[0] * slant::kDegToRad;
+  m.mirror.tilt_right_rad = spec.mirror_tilt_deg[1] * slant::kDegToRad;
+  return m;
+}
+
 }  // namespace slant::sim

@@ -100,14 +100,8 @@ Simulator::Simulator(const Scenario& s)
         Eigen::Vector3d(std::cos(hi) * std::cos(kappa), lateral_sign * std::sin(hi), std::cos(hi) * std::sin(kappa));
   }
   mirror_offset_body_.fill(Eigen::Vector3d::Zero());
-  const MountSpec& ms = scenario_.mount;
-  if (ms.mirror_steps[1] >= ms.mirror_steps[0]) {
-    slant::Mirror mirror;
-    mirror.first_step = ms.mirror_steps[0];
-    mirror.last_step = ms.mirror_steps[1];
-    mirror.range_m = ms.mirror_range_m;
-    mirror.tilt_forward_rad = ms.mirror_tilt_deg[0] * kDegToRad;
-    mirror.tilt_right_rad = ms.mirror_tilt_deg[1] * kDegToRad;
+  const slant::Mirror mirror = mount_of(scenario_.mount).mirror;
+  if (mirror.present()) {
     const slant::MirrorPlane plane(mirror, ray_body_[static_cast<std::size_t>((mirror.first_step + mirror.last_step) / 2)]);
     for (int k = mirror.first_step; k <= mirror.last_step; ++k) {
       const auto ks = static_cast<std::size_t>(k);

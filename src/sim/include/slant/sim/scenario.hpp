@@ -8,6 +8,8 @@
 #include <string_view>
 #include <vector>
 
+#include "slant/geometry.hpp"
+
 namespace slant::sim {
 
 // Thrown at start-up for a scenario that cannot be flown. what() reads
@@ -151,6 +153,10 @@ struct Scenario {
 
 // Reads and checks a scenario file; throws ScenarioError (also for an unreadable file).
 Scenario load_scenario(const std::string& path);
+
+// The scenario's mount as the core describes one: what the simulator casts
+// with, and what a replay or slantd --sim takes for the simulated scanner.
+slant::Mount mount_of(const MountSpec& spec);
 
 // The same for TOML text already in memory; messages name `name_for_messages`.
 Scenario parse_scenario(std::string_view toml_text, const std::string& name_for_messages);

@@ -10,6 +10,7 @@
 
 #include "slant/scan.hpp"
 #include "slant/sim/random.hpp"
+#include "slant/geometry.hpp"
 #include "slant/sim/scenario.hpp"
 #include "slant/sim/trajectory.hpp"
 #include "slant/sim/world.hpp"
