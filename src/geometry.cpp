@@ -43,13 +43,13 @@ bool MirrorPlane::deflect(const Eigen::Vector3d& u, Eigen::Vector3d& out, double
   return true;
 }
 
-RayTable::RayTable(const Mount& mount) : origin_body_(mount.lever_arm_body), mirror_(mount.mirror) {
+RayTable::RayTable(const Mount& mount) : mirror_(mount.mirror) {
   const Eigen::Matrix3d r = laser_to_body(mount).linear();
   for (int step = 0; step < kMaxSteps; ++step) {
     const double a = scan_angle_rad(step);
     d_body_[static_cast<std::size_t>(step)] = r * Eigen::Vector3d(-std::sin(a), 0.0, std::cos(a));
   }
-  mirror_origin_body_.fill(origin_body_);
+  origin_body_.fill(mount.lever_arm_body);
   if (!mirror_.present()) return;
   mirror_.first_step = std::max(0, mirror_.first_step);
   mirror_.last_step = std::min(kMaxSteps - 1, mirror_.last_step);
@@ -60,7 +60,7 @@ RayTable::RayTable(const Mount& mount) : origin_body_(mount.lever_arm_body), mir
     Eigen::Vector3d out;
     double path_m = 0.0;
     if (!plane.deflect(d_body_[i], out, path_m)) continue;  // cannot happen for a mirror's few steps
-    mirror_origin_body_[i] = origin_body_ + path_m * d_body_[i];
+    origin_body_[i] = mount.lever_arm_body + path_m * d_body_[i];
     inside_m_[i] = path_m;
     d_body_[i] = out;
   }

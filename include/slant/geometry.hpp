@@ -83,21 +83,20 @@ class RayTable {
  public:
   explicit RayTable(const Mount& mount);
   const Eigen::Vector3d& direction_body(int step) const { return d_body_[static_cast<std::size_t>(step)]; }
-  const Eigen::Vector3d& origin_body(int step) const {
-    return deflected(step) ? mirror_origin_body_[static_cast<std::size_t>(step)] : origin_body_;
-  }
-  double inside_m(int step) const { return deflected(step) ? inside_m_[static_cast<std::size_t>(step)] : 0.0; }
+  const Eigen::Vector3d& origin_body(int step) const { return origin_body_[static_cast<std::size_t>(step)]; }
+  double inside_m(int step) const { return inside_m_[static_cast<std::size_t>(step)]; }
   bool deflected(int step) const { return mirror_.deflects(step); }
   Eigen::Vector3d point_body(int step, double range_m) const {
-    return origin_body(step) + (range_m - inside_m(step)) * direction_body(step);
+    const auto i = static_cast<std::size_t>(step);
+    return origin_body_[i] + (range_m - inside_m_[i]) * d_body_[i];
   }
 
  private:
+  // Per step, so that a ray's point costs the same with a mirror or without.
   std::array<Eigen::Vector3d, kMaxSteps> d_body_;
-  Eigen::Vector3d origin_body_;
-  Mirror mirror_;
-  std::array<Eigen::Vector3d, kMaxSteps> mirror_origin_body_;
+  std::array<Eigen::Vector3d, kMaxSteps> origin_body_;
   std::array<double, kMaxSteps> inside_m_{};
+  Mirror mirror_;
 };
 
 // Returns from the airframe itself: anything closer than min_range_m, and
