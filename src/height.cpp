@@ -55,10 +55,6 @@ const HeightEstimate& HeightEstimator::finish(std::int64_t t_ns, HeightStatus st
     return last_;
   }
   e.scan_median_m = median_in_place(heights_.data(), n_);
-  for (int i = 0; i < n_; ++i) {
-    heights_[static_cast<std::size_t>(i)] = std::abs(heights_[static_cast<std::size_t>(i)] - e.scan_median_m);
-  }
-  e.spread_m = 1.4826 * median_in_place(heights_.data(), n_);
 
   const int window = std::clamp(config_.window, 1, kMaxWindow);
   if (last_valid_t_ns_ != INT64_MIN &&

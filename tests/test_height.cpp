@@ -52,7 +52,6 @@ TEST_CASE("flat ground at 3 m with kappa 12 deg gives 3.00 m") {
   REQUIRE(h.valid());
   CHECK(h.height_m == Approx(3.0).margin(0.005));
   CHECK(h.rays_used > 300);
-  CHECK(h.spread_m < 0.01);
 }
 
 TEST_CASE("height stays right under roll, pitch and yaw") {

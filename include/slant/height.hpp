@@ -44,7 +44,6 @@ struct HeightEstimate {
   double height_m = 0.0;     // body origin above ground; meaningful when valid()
   double sigma_m = 0.0;      // standard uncertainty of height_m (0: not estimated)
   double scan_median_m = 0.0;
-  double spread_m = 0.0;     // robust std of the scan's per-ray heights (1.4826 MAD)
   int rays_used = 0;
   bool valid() const { return status == HeightStatus::kValid; }
 };
