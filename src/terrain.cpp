@@ -8,6 +8,13 @@
 namespace slant {
 
 namespace {
+// floor() to the cell index, without the library call (the grid's hot path):
+// exact for |v| < 2^31.
+std::int32_t floor_index(double v) {
+  const auto i = static_cast<std::int32_t>(v);
+  return i - (static_cast<double>(i) > v ? 1 : 0);
+}
+
 std::int64_t key_of(std::int32_t ix, std::int32_t iy) {
   return static_cast<std::int64_t>((static_cast<std::uint64_t>(static_cast<std::uint32_t>(ix)) << 32) |
                                    static_cast<std::uint32_t>(iy));
@@ -32,8 +39,8 @@ std::size_t TerrainGrid::slot(std::int32_t ix, std::int32_t iy) const {
 }
 
 void TerrainGrid::add_ground_point(const Eigen::Vector3d& p, std::int64_t scan) {
-  const auto ix = static_cast<std::int32_t>(std::floor(p.x() / config_.cell_m));
-  const auto iy = static_cast<std::int32_t>(std::floor(p.y() / config_.cell_m));
+  const std::int32_t ix = floor_index(p.x() / config_.cell_m);
+  const std::int32_t iy = floor_index(p.y() / config_.cell_m);
   Cell& c = cells_[slot(ix, iy)];
   const std::int64_t key = key_of(ix, iy);
   if (c.key != key) {  // the ring has moved on: this slot now holds another place
@@ -53,10 +60,10 @@ void TerrainGrid::add_ground_point(const Eigen::Vector3d& p, std::int64_t scan) 
 
 template <typename F>
 void TerrainGrid::for_each_cell(const Eigen::Vector2d& centre, double r, int stride, F&& f) const {
-  const auto ix0 = static_cast<std::int32_t>(std::floor((centre.x() - r) / config_.cell_m));
-  const auto ix1 = static_cast<std::int32_t>(std::floor((centre.x() + r) / config_.cell_m));
-  const auto iy0 = static_cast<std::int32_t>(std::floor((centre.y() - r) / config_.cell_m));
-  const auto iy1 = static_cast<std::int32_t>(std::floor((centre.y() + r) / config_.cell_m));
+  const std::int32_t ix0 = floor_index((centre.x() - r) / config_.cell_m);
+  const std::int32_t ix1 = floor_index((centre.x() + r) / config_.cell_m);
+  const std::int32_t iy0 = floor_index((centre.y() - r) / config_.cell_m);
+  const std::int32_t iy1 = floor_index((centre.y() + r) / config_.cell_m);
   for (std::int32_t ix = ix0; ix <= ix1; ix += stride) {
     for (std::int32_t iy = iy0; iy <= iy1; iy += stride) {
       const Cell& c = cells_[slot(ix, iy)];
