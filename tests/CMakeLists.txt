@@ -11,7 +11,9 @@ function(slant_test name)
     SLANT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SLANT_BINARY_DIR="${PROJECT_BINARY_DIR}")
   slant_warnings(${name})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
-  catch_discover_tests(${name} TEST_PREFIX "${name}:")
+  # --warn NoTests: a registered name that matches no test case (a ';' in it
+  # splits the name) fails instead of passing with nothing run.
+  catch_discover_tests(${name} TEST_PREFIX "${name}:" EXTRA_ARGS --warn NoTests)
 endfunction()
 
 # --- core (tests added as they are written)
@@ -139,7 +141,7 @@ target_link_libraries(test_slantd_loop PRIVATE Catch2::Catch2 slant_daemon slant
 target_compile_definitions(test_slantd_loop PRIVATE SLANT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 slant_warnings(test_slantd_loop)
 set_target_properties(test_slantd_loop PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/tests)
-catch_discover_tests(test_slantd_loop TEST_PREFIX "test_slantd_loop:"
+catch_discover_tests(test_slantd_loop TEST_PREFIX "test_slantd_loop:" EXTRA_ARGS --warn NoTests
                      PROPERTIES RUN_SERIAL TRUE TIMEOUT 60)
 # What the daemon tests must know of the build they run on: under qemu-user
 # (a cross build) CPU times are the emulation's and its translator faults pages

@@ -68,7 +68,7 @@ TEST_CASE("timesync: drift seen within seconds of a boot, though the first answe
   CHECK(std::abs(static_cast<double>(ts.offset_at(now)) - truth) < 0.2 * kMs);
 }
 
-TEST_CASE("timesync: answers to nobody's request are refused; a clock running back restarts") {
+TEST_CASE("timesync: answers to nobody's request are refused, a clock running back restarts") {
   TimeSync ts;
   std::int64_t now = 100 * kS;
   CHECK_FALSE(ts.on_answer(5 * kS, 12345, now));  // we never asked with ts1 12345
@@ -111,7 +111,7 @@ TEST_CASE("stream requests: asked until arriving, again after a stop and a reboo
   CHECK(r.msgid == slant::mavlink::kMsgIdAttitudeQuaternion);
 }
 
-TEST_CASE("stream requests: a refused quaternion falls back to ATTITUDE; heartbeat silence is a reboot") {
+TEST_CASE("stream requests: a refused quaternion falls back to ATTITUDE, heartbeat silence is a reboot") {
   StreamRequester sr(25.0, 1, 1);
   StreamRequester::Request r;
   const std::int64_t t = 5 * kS;

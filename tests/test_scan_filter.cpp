@@ -99,7 +99,7 @@ TEST_CASE("prefilter: ground across the scan line, to 60 deg from the front, is 
   CHECK(removed(f, s->count) == 0);
 }
 
-TEST_CASE("prefilter: a lone short return is removed; seen again where it was, it is kept") {
+TEST_CASE("prefilter: a lone short return is removed, seen again where it was, it is kept") {
   auto s = scan_of(14000);
   s->range_mm[400] = 1200;  // dust
   ScanFilter f;
@@ -151,7 +151,7 @@ TEST_CASE("prefilter: a 1 cm wire at 5 m, hit in one scan of two, is kept once s
   CHECK(kept == 19);  // all but the first sighting
 }
 
-TEST_CASE("prefilter: with history_scans 0 nothing is confirmed; disabled, the scan is the input") {
+TEST_CASE("prefilter: with history_scans 0 nothing is confirmed, disabled, the scan is the input") {
   ScanFilterConfig c;
   c.history_scans = 0;
   ScanFilter f(c);
@@ -169,7 +169,7 @@ TEST_CASE("prefilter: with history_scans 0 nothing is confirmed; disabled, the s
   CHECK(removed(off, s->count) == 0);
 }
 
-TEST_CASE("prefilter: clustered values (cc 2) use twice the step angle; intensities follow") {
+TEST_CASE("prefilter: clustered values (cc 2) use twice the step angle, intensities follow") {
   auto s = std::make_unique<Scan>();
   s->first_step = 0;
   s->cluster = 2;

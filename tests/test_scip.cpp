@@ -558,7 +558,7 @@ TEST_CASE("parser: error statuses are replies with their code") {
   check_bytes_accounted(p);
 }
 
-TEST_CASE("parser: a finite MD request counts down nn; infinite stays 00; tags kept") {
+TEST_CASE("parser: a finite MD request counts down nn, infinite stays 00, tags kept") {
   std::mt19937 rng(11);
   const std::string request = "MD0000108001003;scan7";
   Collector c;

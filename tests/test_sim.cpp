@@ -1002,7 +1002,7 @@ TEST_CASE("scenario: ground platforms are read and checked") {
   CHECK_THAT(error_of("[[ground.platform]]\nsize = [0.0, 1.0]\n"), Contains("ground.platform[0].size"));
 }
 
-TEST_CASE("truth: a hold at the first waypoint, then the legs; the hover turns at the hover yaw rate") {
+TEST_CASE("truth: a hold at the first waypoint, then the legs, the hover turns at the hover yaw rate") {
   Scenario s = quiet_scenario();
   s.flight.waypoints = {{0.0, 0.0, -0.25}, {0.0, 0.0, -3.0}, {5.0, 0.0, -3.0}};
   s.flight.speed_mps = 1.0;
@@ -1127,7 +1127,7 @@ TEST_CASE("effects: mixed pixels at a pillar's edges lie between the pillar and 
   CHECK(static_cast<double>(mixed_half) / mixed == Approx(0.5).margin(0.12));
 }
 
-TEST_CASE("effects: the return probability follows range, incidence and reflectivity; intensities too") {
+TEST_CASE("effects: the return probability follows range, incidence and reflectivity, intensities too") {
   Scenario s = hover_scenario(20.0);  // 800 scans
   s.sensor.detection_threshold = 0.02;
   // The front ray meets flat ground 3 / sin 12 = 14.43 m ahead at 12 deg:
@@ -1225,7 +1225,7 @@ TEST_CASE("effects: grass stops the beam in the canopy as often as its density s
   CHECK(static_cast<double>(soil) / n == Approx(std::exp(-5.0 * path)).margin(0.04));
 }
 
-TEST_CASE("effects: the scanner vibrates at the asked amplitude and frequency; the navigation does not see it") {
+TEST_CASE("effects: the scanner vibrates at the asked amplitude and frequency, the navigation does not see it") {
   Scenario s = hover_scenario(2.0);
   s.mount.vibration_deg = 0.3;
   s.mount.vibration_hz = 23.0;

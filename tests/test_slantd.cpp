@@ -189,7 +189,7 @@ TEST_CASE("spsc ring: 200000 items between two threads arrive whole and in order
   CHECK(expected == kItems);
 }
 
-TEST_CASE("record ring: records wrap around the end intact; full by bytes or by count") {
+TEST_CASE("record ring: records wrap around the end intact, full by bytes or by count") {
   constexpr std::size_t kH = sizeof(RecordRing::Header);
   RecordRing ring(2 * kH + 50, 8);
   std::uint8_t out[64];
@@ -474,7 +474,7 @@ TEST_CASE("outputs: SLANT_OBSTACLE_BOX carries the box as it is") {
   CHECK(m.flags == mavlink::kBoxGatePillar);
 }
 
-TEST_CASE("outputs: the paper's gate: tentative, confirmed, passed; a new id for a new gate") {
+TEST_CASE("outputs: the paper's gate: tentative, confirmed, passed, a new id for a new gate") {
   GateOutput::Config cfg;
   cfg.confirm_scans = 3;
   GateOutput t(cfg);

@@ -56,7 +56,7 @@ void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::f
 
 using namespace slant;
 
-TEST_CASE("loop: no allocation on the loop thread once warm; the recording replays") {
+TEST_CASE("loop: no allocation on the loop thread once warm, the recording replays") {
   char dir_template[] = "/tmp/test_slantd_loop-XXXXXX";
   REQUIRE(::mkdtemp(dir_template) != nullptr);
   const std::string dir = dir_template;

@@ -188,7 +188,7 @@ void add_line(LineProfile& lines, double aircraft_n, double ground_d_ahead, doub
 }
 }  // namespace
 
-TEST_CASE("line profile: a hover's attitude noise is no slope; the prior holds") {
+TEST_CASE("line profile: a hover's attitude noise is no slope, the prior holds") {
   LineProfile lines;
   std::mt19937 rng(5);
   std::normal_distribution<double> pitch(0.0, 0.5 * M_PI / 180.0);
@@ -236,12 +236,12 @@ TEST_CASE("height filter: a measurement with an independent common error is weig
   CHECK(b.sigma_m == Approx(0.3 / std::sqrt(2.0)).margin(0.01));
 }
 
-TEST_CASE("line profile: a step down leaves a shadow; below it the ground beyond the rim") {
+TEST_CASE("line profile: a step down leaves a shadow, below it the ground beyond the rim") {
   // A platform 0.5 m high ends at n = 14 m; its rim hides 2.35 m of the lower
   // ground from rays 12 deg down. Lines 0.125 m apart, as at 5 m/s.
   LineProfile lines;
   const double lead = 3.0 / std::tan(12.0 * M_PI / 180.0);
-  double n = 0.0;
+  double n = -10.0;  // the first line on the platform, 10 m short of its rim
   for (; n + lead < 14.0; n += 0.125) lines.add({n + lead, 0.0}, {n + lead, 0.0}, 2.5);
   for (int k = 0; k < 40; ++k, n += 0.125) lines.add({n + lead + 2.35, 0.0}, {n + lead, 0.0}, 3.0);
   const LineProfile::Shadow over_it = lines.shadow_below({15.0, 0.3});
