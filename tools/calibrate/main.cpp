@@ -120,11 +120,12 @@ int main(int argc, char** argv) {
   OffsetResult offset;
   if (est.ok && !no_time_offset) {
     // Every candidate offset reads the recording again (the problems were reported once).
-    const auto rays_at = [&](double ms) {
+    const auto collection_at = [&](double ms) {
       CollectOptions c = collect;
       c.attitude_offset_ns = offset_ns(ms);
-      return collect_ground_rays(reader, config, c).rays;
+      return collect_ground_rays(reader, config, c);
     };
+    const auto rays_at = [&](double ms) { return collection_at(ms).rays; };
     // The ground as the fit at the configured offset found it: the search
     // compares offsets, and a slope that comes and goes with a mount roll
     // (one straight line) would move the score by more than the offset does.
@@ -138,9 +139,7 @@ int main(int argc, char** argv) {
                    log_path.c_str(), offset.message.c_str());
     } else if (offset.observable) {
       // The mount as it is with the estimated offset applied.
-      CollectOptions c = collect;
-      c.attitude_offset_ns = offset_ns(offset.value_ms);
-      RayCollection at_offset = collect_ground_rays(reader, config, c);
+      RayCollection at_offset = collection_at(offset.value_ms);
       const EstimateResult at = estimate_mount(at_offset.rays, config.pipeline.mount, opt);
       if (at.ok) {
         est = at;

@@ -5,19 +5,21 @@
 
 #include <Eigen/Cholesky>
 
+#include "robust.hpp"
+
 namespace slant::calibrate {
 
 namespace {
 
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
-constexpr double kMadToSigma = 1.4826;
+constexpr double kMinScale_m = 1e-4;  // floor of the robust scale
 constexpr double kDerivativeStep = 1e-6;  // [m] and [rad]
 // Weak priors that keep a step finite along a direction the data do not see.
 constexpr double kPriorRange_m = 0.5, kPriorTilt_rad = 10.0 * kDegToRad;
 constexpr double kMaxRangeSigma_m = 0.02;  // beyond: the range is not observable
 constexpr int kIterations = 15;
-constexpr int kBlockFactor = 4;
+constexpr int kBlockFactor = 4;  // blocks of 4x the mount's scans (1 s at 40 Hz): the more cautious cluster
 
 Mirror mirror_of(const Vec3& x, Mirror m) {
   m.range_m = x[0];
@@ -45,13 +47,6 @@ void residuals(const std::vector<GroundRay>& rays, const Mount& mount, const Vec
   }
 }
 
-double robust_scale(const std::vector<double>& res, std::vector<double>& scratch) {
-  scratch.resize(res.size());
-  for (std::size_t i = 0; i < res.size(); ++i) scratch[i] = std::abs(res[i]);
-  const auto mid = scratch.begin() + static_cast<std::ptrdiff_t>(scratch.size() / 2);
-  std::nth_element(scratch.begin(), mid, scratch.end());
-  return std::max(1e-4, kMadToSigma * *mid);
-}
 
 }  // namespace
 
@@ -93,13 +88,10 @@ MirrorEstimate estimate_mirror(const std::vector<GroundRay>& rays, const Estimat
       residuals(rays, fit.mount, x - h, plane, minus);
       for (std::size_t i = 0; i < rays.size(); ++i) jac[i][k] = (plus[i] - minus[i]) / (2.0 * kDerivativeStep);
     }
-    scale = robust_scale(res, scratch);
+    scale = robust_scale(res, scratch, kMinScale_m);
   };
   // Huber weights, rejection beyond reject_k scales: Gauss-Newton on the weighted normal equations.
-  const auto weight = [&](double r) {
-    const double a = std::abs(r), k = o.huber_k * scale;
-    return a <= k ? 1.0 : (a <= o.reject_k * scale ? k / a : 0.0);
-  };
+  const auto weight = [&](double r) { return influence(r, scale, o).weight; };
   for (int it = 0; it < kIterations; ++it) {
     linearise();
     Mat3 a = Mat3::Zero();

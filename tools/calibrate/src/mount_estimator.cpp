@@ -1,5 +1,7 @@
 #include "slant/calibrate/mount_estimator.hpp"
 
+#include "robust.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <memory>
@@ -24,7 +26,6 @@ constexpr std::array<double, kParamCount> kPriorSigma = {10.0 * kDegToRad, 10.0 
 // Steps below these end the iteration.
 constexpr std::array<double, kParamCount> kStepTolerance = {1e-9, 1e-9, 1e-7, 1e-7, 1e-9, 1e-9};
 constexpr double kMinScale = 1e-3;  // floor of the robust scale (in units of the expected sigma)
-constexpr double kMadToSigma = 1.4826;
 constexpr double kDerivativeStep_rad = 1e-6;
 
 Mount mount_of(const Vec6& x, const Mount& configured) {
@@ -131,27 +132,7 @@ void evaluate(Problem& p, const Vec6& x) {
   }
 }
 
-double robust_scale(Problem& p) {
-  p.abs_res.resize(p.res.size());
-  for (std::size_t i = 0; i < p.res.size(); ++i) p.abs_res[i] = std::abs(p.res[i]);
-  const auto mid = p.abs_res.begin() + static_cast<std::ptrdiff_t>(p.abs_res.size() / 2);
-  std::nth_element(p.abs_res.begin(), mid, p.abs_res.end());
-  return std::max(kMinScale, kMadToSigma * *mid);
-}
 
-// Huber's psi with hard rejection beyond reject_k: the weight of a ray in the
-// Gauss-Newton step, its psi, and whether it is in the quadratic core.
-struct Influence {
-  double weight, psi;
-  bool core;
-};
-Influence influence(double r, double scale, const EstimatorOptions& o) {
-  const double a = std::abs(r);
-  const double k = o.huber_k * scale;
-  if (a <= k) return {1.0, r, true};
-  if (a <= o.reject_k * scale) return {k / a, std::copysign(k, r), false};
-  return {0.0, 0.0, false};
-}
 
 // Inverse of the free block of a symmetric positive semi-definite matrix,
 // through the eigenvalues of its Jacobi-scaled form (a null direction gives a
@@ -221,7 +202,7 @@ Fit run_fit(Problem& p, const Vec6& x0, const Free& free, bool with_prior) {
   constexpr int kMaxScaleRounds = 20;
   for (int round = 0; round < kMaxScaleRounds && f.iterations < o.max_iterations; ++round) {
     evaluate(p, f.x);
-    const double new_scale = robust_scale(p);
+    const double new_scale = robust_scale(p.res, p.abs_res, kMinScale);
     if (round > 0 && std::abs(new_scale - scale) <= 1e-3 * scale) {
       f.converged = true;
       break;
@@ -278,7 +259,7 @@ Fit run_fit(Problem& p, const Vec6& x0, const Free& free, bool with_prior) {
   // Uncertainty at the solution: Huber's sandwich A^-1 B A^-1 with
   // A = sum psi' J J^T, B from the per-block sums of psi J (the per-ray B for comparison).
   evaluate(p, f.x);
-  f.scale = robust_scale(p);
+  f.scale = robust_scale(p.res, p.abs_res, kMinScale);
   Mat6 a = Mat6::Zero(), b_ray = Mat6::Zero(), b_block = Mat6::Zero();
   std::vector<Vec6> block_score(static_cast<std::size_t>(p.blocks), Vec6::Zero());
   double sum_psi2 = 0.0, sum_r2 = 0.0;
