@@ -353,6 +353,13 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
   if (has && source != HeightSource::kTerrain && source != HeightSource::kMirror &&
       last_height_source_ == HeightSource::kTerrain)
     height_filter_.widen(config_.unseen_ground_sigma_m);
+  // Past a rim into its shadow: the ground below is now the far side, not the
+  // ground the estimate was following; a jump the gate must not hold back,
+  // where the lines tell it clearly (the difference of two means of
+  // shadow.lines lines, each with the line noise) and not from noise alone.
+  if (has && shadow.found && !last_in_shadow_ &&
+      shadow.drop_m > 3.0 * line_sigma * std::sqrt(2.0 / std::max(1, shadow.lines)))
+    height_filter_.reset();
   double correlation = 0.0;
   if (has && source == last_height_source_ && shadow.found == last_in_shadow_) {
     correlation = source == HeightSource::kTerrain

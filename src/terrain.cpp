@@ -268,10 +268,15 @@ void LineProfile::find_jump() {
     double jump = 0.0;
     for (int k = far_line + 1; k <= rim; ++k) jump += step(k);
     if (jump < kJump_m || !steady(rim, kShadowSide)) continue;
-    const double far = mean_d(0);
-    if (far - mean_d(rim) < kMinDrop_m) return;  // a step up, or a stray line
+    const double far = mean_d(0), drop = far - mean_d(rim);
+    if (drop < kMinDrop_m) return;  // a step up, or a stray line
+    // The rim itself lies between the last ground seen before it and where
+    // the next line would have met that ground: half way, to within half a
+    // line's step either way.
+    const Eigen::Vector2d rim_ne =
+        recent_back(rim).seen_ne + 0.5 * (recent_back(rim - 1).placed_ne - recent_back(rim).placed_ne);
     jumps_[static_cast<std::size_t>(jump_head_)] =
-        Jump{recent_back(rim).seen_ne, recent_back(far_line).seen_ne, far, added_ - kShadowSide};
+        Jump{rim_ne, recent_back(far_line).seen_ne, far, drop, added_ - kShadowSide};
     jump_head_ = (jump_head_ + 1) % kJumps;
     jump_count_ = std::min(jump_count_ + 1, kJumps);
     return;
@@ -291,6 +296,7 @@ LineProfile::Shadow LineProfile::shadow_below(const Eigen::Vector2d& below) cons
     if (along < 0.0 || along > length || (to_below - along * u).norm() > kAside_m) continue;
     shadow.found = true;
     shadow.far_ground_d = j.beyond_ground_d;
+    shadow.drop_m = j.drop_m;
     shadow.lines = kShadowSide;
     return shadow;
   }

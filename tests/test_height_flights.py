@@ -94,6 +94,14 @@ class HeightFlights(unittest.TestCase):
             over = [float(r["height_m"]) for t, r in rows if lo < float(t["n"]) < hi]
             self.assertGreater(len(over), 25)
             self.assertAlmostEqual(sum(over) / len(over), truth, delta=0.1)
+        # Past a rim (off the platform's end at n = -16, into the ditch at n = -8)
+        # the ground below is the far side at once, not held back by the
+        # filter's glitch gate: from a quarter metre on, within what three
+        # lines of the far side tell of it.
+        for lo, hi, limit in ((-15.75, -13.0, 0.15), (-7.75, -5.5, 0.35)):
+            errors = [abs(float(r["height_m"]) - float(t["hag_m"])) for t, r in rows if lo < float(t["n"]) < hi]
+            self.assertGreater(len(errors), 20)
+            self.assertLess(max(errors), limit, f"past the rim, {lo} < n < {hi}")
 
 
 if __name__ == "__main__":

@@ -247,6 +247,11 @@ TEST_CASE("line profile: a step down leaves a shadow, below it the ground beyond
   const LineProfile::Shadow over_it = lines.shadow_below({15.0, 0.3});
   REQUIRE(over_it.found);
   CHECK(over_it.far_ground_d == Approx(3.0));
+  CHECK(over_it.drop_m == Approx(0.5));
+  // The rim lies between the last line on the platform (seen at 13.99) and
+  // where the next would have met the platform (14.11): half way.
+  CHECK(lines.shadow_below({14.1, 0.0}).found);
+  CHECK_FALSE(lines.shadow_below({14.0, 0.0}).found);
   CHECK_FALSE(lines.shadow_below({13.0, 0.0}).found);  // on the platform
   CHECK_FALSE(lines.shadow_below({17.0, 0.0}).found);  // beyond the shadow, seen ground
   CHECK_FALSE(lines.shadow_below({15.0, 3.0}).found);  // off its track

@@ -120,7 +120,8 @@ class LineProfile {
   struct Shadow {
     bool found = false;
     double far_ground_d = 0.0;
-    int lines = 0;  // averaged for far_ground_d
+    double drop_m = 0.0;  // below the rim's ground, as seen
+    int lines = 0;        // averaged for far_ground_d, and for the rim's ground
   };
   Shadow shadow_below(const Eigen::Vector2d& below_ne) const;
   void clear() { head_ = size_ = jump_head_ = jump_count_ = recent_head_ = recent_size_ = 0; added_ = 0; }
@@ -134,6 +135,7 @@ class LineProfile {
   struct Jump {  // a shadow found between two lines: from the rim to the ground beyond
     Eigen::Vector2d rim_ne, beyond_ne;
     double beyond_ground_d;
+    double drop_m;      // how much lower the ground beyond lies than the rim
     std::int64_t line;  // the line beyond, counted from the first (added_)
   };
   static constexpr int kJumps = 16;
