@@ -25,7 +25,7 @@ class QuickEvaluation(unittest.TestCase):
         cls.out = Path(cls.tmp.name) / "report"
         proc = subprocess.run(
             [sys.executable, str(REPO / "tools" / "eval" / "run.py"), "--quick", "--build", str(BUILD),
-             "--out", str(cls.out), "--work", str(Path(cls.tmp.name) / "work")],
+             "--out", str(cls.out), "--work", str(Path(cls.tmp.name) / "work"), "--seeds", "2"],
             capture_output=True, text=True, timeout=120)
         cls.proc = proc
         cls.summary = json.loads((cls.out / "summary.json").read_text()) if (cls.out / "summary.json").is_file() else None
@@ -68,6 +68,21 @@ class QuickEvaluation(unittest.TestCase):
                 self.assertLessEqual(abs(h["mean_m"]), h["rmse_m"] + 1e-12)
                 self.assertAlmostEqual(sum(h["source_share"].values()), 1.0, places=9)
         self.assertEqual(self.summary["runs"]["imav2010/paper"]["height"]["source_share"], {"scan": 1.0})
+
+    def test_height_over_further_seeds(self):
+        seeds = self.summary["seeds"]
+        self.assertEqual((seeds["mode"], seeds["further"]), ("ours", 2))
+        h = seeds["scenarios"]["imav2010"]
+        self.assertEqual(h["runs"], 3)  # its own seed and two more
+        self.assertEqual(h["valid_scans"], 3 * 480)
+        own = self.summary["runs"]["imav2010/ours"]["height"]
+        self.assertGreaterEqual(h["worst_max_m"], own["max_m"])
+        self.assertTrue(0.003 < h["rmse_m"] < 0.3, h["rmse_m"])
+        self.assertTrue(0.5 < h["within_2sigma"] <= 1.0, h["within_2sigma"])
+        self.assertEqual(seeds["pooled"]["valid_scans"], h["valid_scans"])
+        report = (self.out / "report.md").read_text()
+        self.assertIn("## Height over 3 seeds of every scenario (ours)", report)
+        self.assertRegex(report, r"\| imav2010 \| flat \| 3 \| 100\.0 % \| 0\.\d{3} \|")
 
     def test_pillars_found_near_the_truth(self):
         for mode in self.summary["modes"]:

@@ -489,6 +489,22 @@ class Configs(unittest.TestCase):
                                          Path(d) / "ours-hits0.toml")
             self.assertIn("[gate]\nmin_hits = 0\n", out.read_text())
 
+    def test_scenario_with_another_seed_keeps_every_other_line(self):
+        with tempfile.TemporaryDirectory() as d:
+            src = REPO / "scenarios" / "rough.toml"
+            out = configs.with_seed(src, 3109, Path(d) / "rough.seed3109.toml")
+            before, after = src.read_text().splitlines(), out.read_text().splitlines()
+            self.assertEqual([a for a in after if not a.startswith("seed")],
+                             [b for b in before if not b.startswith("seed")])
+            self.assertEqual(tomllib.loads(out.read_text())["seed"], 3109)
+            self.assertEqual(configs.scenario_seed(tomllib.loads(src.read_text())), 2109)
+            # No seed of its own: one is put before the first table, not into it.
+            bare = Path(d) / "bare.toml"
+            bare.write_text('name = "bare"\n[nav]\nseed_note = 1\n')
+            t = tomllib.loads(configs.with_seed(bare, 7, Path(d) / "bare.seed7.toml").read_text())
+            self.assertEqual((t["seed"], t["nav"]), (7, {"seed_note": 1}))
+            self.assertEqual(configs.scenario_seed({}), configs.SIM_DEFAULT_SEED)
+
 
 if __name__ == "__main__":
     unittest.main()

@@ -49,6 +49,12 @@ SCENE_SCENARIOS = ["imav2010", "imav2010-clutter"]  # Fig. 10 (PLY written only 
 FULL_THRESHOLDS = list(range(0, 41, 2))
 QUICK_THRESHOLDS = [0, 10, 20, 30, 40]
 SPEED_REPEATS = 5
+# One seed is one draw of every random effect (noise, dropouts, the rough
+# ground): the height is also scored over further seeds of each scenario,
+# seed + k * SEED_STEP for k = 1..N, in the default mode.
+DEFAULT_SEEDS = 4
+SEED_STEP = 1000
+SEED_MODE = "ours"
 
 
 def parse_args(argv):
@@ -59,6 +65,9 @@ def parse_args(argv):
     p.add_argument("--work", type=Path, default=None, help="recordings and replay outputs (default: OUT/../../out/eval)")
     p.add_argument("--scenarios", type=Path, default=REPO / "scenarios")
     p.add_argument("--jobs", type=int, default=2, help="processes at once (default 2)")
+    p.add_argument("--seeds", type=int, default=None,
+                   help=f"further seeds of every scenario for the height's spread (default {DEFAULT_SEEDS}; "
+                        "0: none; --quick: none unless given)")
     return p.parse_args(argv)
 
 
@@ -188,6 +197,30 @@ def main(argv=None) -> int:
         modes["terrain"] = modes_all["terrain"]
         scores.update(jobs.map(replay, [(n, "terrain") for n in scenarios]))
 
+    # 2b. The same flights with further seeds: the height only.
+    seeds = args.seeds if args.seeds is not None else (0 if args.quick else DEFAULT_SEEDS)
+    seed_samples = {}
+    if seeds > 0 and SEED_MODE in modes:
+        seed_dir = work / "seeds"
+        seed_dir.mkdir(exist_ok=True)
+
+        def seeded(key):
+            name, k = key
+            seed = configs.scenario_seed(scenarios[name].toml) + k * SEED_STEP
+            stem = seed_dir / f"{name}.seed{seed}"
+            sc = Scenario.load(configs.with_seed(scenarios[name].path, seed, Path(f"{stem}.toml")))
+            runner.simulate(tools, sc.path, Path(f"{stem}.slog"), Path(f"{stem}.truth.csv"))
+            sc.set_truth(data.read_truth(Path(f"{stem}.truth.csv")))
+            csv = Path(f"{stem}.{SEED_MODE}.csv")
+            runner.replay(tools, Path(f"{stem}.slog"), modes_all[SEED_MODE], csv)
+            return score_run(sc, csv, None).height_sample(sc)
+
+        seeded_runs = jobs.map(seeded, [(n, k) for n in scenarios for k in range(1, seeds + 1)])
+        for name in scenarios:
+            own = scores.get((name, SEED_MODE))
+            runs = [own.height_sample(scenarios[name])] if own else []
+            seed_samples[name] = runs + [seeded_runs[(name, k)] for k in range(1, seeds + 1) if (name, k) in seeded_runs]
+
     # 3. Hit-threshold sweeps (Figs. 11, 12): [gate] min_hits = k on top of each mode.
     thresholds = QUICK_THRESHOLDS if args.quick else FULL_THRESHOLDS
     sweep_names = [n for n in SWEEP_SCENARIOS if n in scenarios and scenarios[n].gate is not None]
@@ -281,6 +314,7 @@ def main(argv=None) -> int:
         quick=args.quick, scenarios=scenarios, modes=modes, scores=scores, sweeps=sweeps,
         thresholds=thresholds, speed=speed, speed_name=speed_name, calibration=calibration,
         figures=figures, errors=jobs.errors, warnings=warnings, elapsed_s=time.perf_counter() - started, repo=REPO,
+        seeds=report.SeedStudy(SEED_MODE, seeds, SEED_STEP, seed_samples) if seed_samples else None,
     )
     targets = report.targets(ctx)
     (out / "report.md").write_text(report.markdown(ctx, targets))

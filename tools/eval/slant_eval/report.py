@@ -37,6 +37,22 @@ HEIGHT_CLASS_BY_SCENARIO = {"imav2010": metrics.FLAT}
 
 
 @dataclass
+class SeedStudy:
+    """The height of each scenario over its own seed and further ones (run.py)."""
+    mode: str
+    further: int  # seeds beyond the scenario's own
+    step: int     # the k-th further seed is the scenario's seed + k * step
+    samples: dict  # scenario -> [Scenario/RunScore height samples, own seed first]
+
+    def pooled(self, name=None) -> dict:
+        runs = self.samples.get(name, []) if name else [r for rs in self.samples.values() for r in rs]
+        return metrics.pooled_height(runs)
+
+    def worst_max(self, name) -> float:
+        return max((float(np.abs(r[0]).max()) for r in self.samples.get(name, []) if len(r[0])), default=math.nan)
+
+
+@dataclass
 class Context:
     quick: bool
     scenarios: dict
@@ -52,6 +68,7 @@ class Context:
     warnings: list
     elapsed_s: float
     repo: Path
+    seeds: SeedStudy | None = None
 
     def scored_runs(self):
         """(scenario, mode, RunScore) of every run that was scored, scenario by scenario."""
@@ -477,6 +494,33 @@ def height_coverage_section(ctx) -> list:
                        "≤ 2σ", "≤ 3σ"], body)
 
 
+def seed_section(ctx) -> list:
+    """The height over each scenario's own seed and the further ones, pooled per scenario."""
+    st = ctx.seeds
+    if st is None:
+        return []
+    L = [f"## Height over {st.further + 1} seeds of every scenario ({st.mode})", "",
+         f"The same flights with other draws of every random effect (noise, dropouts, the rough ground's "
+         f"field, the sensor's effects): each scenario's own seed and {st.further} more (its seed + k × {st.step}). "
+         "One seed is one sample of errors that are correlated over seconds; these figures are what a flight "
+         "of that kind is expected to show. RMSE and σ coverage over the scans of all its seeds together; "
+         "max: the worst of them; availability as above.", ""]
+    body = []
+    for n in ctx.scenarios:
+        if n not in st.samples:
+            continue
+        h = st.pooled(n)
+        body.append([n, height_class(ctx, n)[0], str(h["runs"]), _pct(h["availability"]), fmt(h["rmse_m"], 3),
+                     fmt(st.worst_max(n), 3), _pct(h["within_2sigma"], kCover2Each),
+                     _pct(h["within_3sigma"], (kCover3Each,))])
+    h = st.pooled()
+    body.append(["**all (pooled)**", "—", str(h["runs"]), _pct(h["availability"]), fmt(h["rmse_m"], 3),
+                 fmt(h["max_m"], 3), _pct(h["within_2sigma"], kCover2Pooled),
+                 _pct(h["within_3sigma"], (kCover3Pooled,))])
+    return L + _table(["scenario", "class", "seeds", "availability", "RMSE [m]", "worst max [m]", "≤ 2σ", "≤ 3σ"],
+                      body)
+
+
 def markdown(ctx, rows) -> str:
     L = []
     commit = _git(ctx.repo, "rev-parse", "--short", "HEAD")
@@ -547,6 +591,7 @@ def markdown(ctx, rows) -> str:
     for n in ctx.scenarios:
         L += [f"### {n}", ""] + _img(ctx, f"height-{n}", f"height, {n}")
     L += height_coverage_section(ctx)
+    L += seed_section(ctx)
 
     L += ["## Pillar boxes vs truth (paper Table 1)", "",
           "For each true pillar (0.1 × 0.1 × 6 m at the scenario's `[gate]` points) the box with the most hits "
@@ -715,4 +760,9 @@ def summary(ctx, rows) -> dict:
                      "modes": {m: {"value": v, "status": s} for m, (v, s) in pm.items()}}
                     for i, w, _, t, pm in rows],
         "height_targets": height_targets,
+        "seeds": None if ctx.seeds is None else {
+            "mode": ctx.seeds.mode, "further": ctx.seeds.further, "step": ctx.seeds.step,
+            "scenarios": {n: {**{k: clean(v) for k, v in ctx.seeds.pooled(n).items()},
+                              "worst_max_m": clean(ctx.seeds.worst_max(n))} for n in ctx.seeds.samples},
+            "pooled": {k: clean(v) for k, v in ctx.seeds.pooled().items()}},
     }
