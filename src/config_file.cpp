@@ -244,6 +244,8 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     }
     s.number("scan_sigma_m", p.scan_height_sigma_m, 0.001, 10.0);
     s.number("slope_prior_deg", p.slope_prior_deg, 0.0, 45.0);
+    s.number("level_prior_deg", p.level_prior_deg, 0.0, 45.0);
+    s.number("level_prior_share", p.level_prior_share, 0.0, 1.0);
     s.number("unseen_ground_sigma_m", p.unseen_ground_sigma_m, 0.0, 10.0);
     s.number("level_run_min_m", p.level_run_min_m, 0.1, 100.0);
     s.number("attitude_bias_sigma_deg", p.attitude_bias_sigma_deg, 0.0, 10.0);
@@ -452,6 +454,8 @@ std::string to_toml(const Config& c) {
     << "method = " << str(to_string(p.height_method)) << "\n"
     << "scan_sigma_m = " << p.scan_height_sigma_m << "\n"
     << "slope_prior_deg = " << p.slope_prior_deg << "\n"
+    << "level_prior_deg = " << p.level_prior_deg << "\n"
+    << "level_prior_share = " << p.level_prior_share << "\n"
     << "unseen_ground_sigma_m = " << p.unseen_ground_sigma_m << "\n"
     << "level_run_min_m = " << p.level_run_min_m << "\n"
     << "attitude_bias_sigma_deg = " << p.attitude_bias_sigma_deg << "\n"

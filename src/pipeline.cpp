@@ -71,6 +71,8 @@ ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
 Pipeline::Pipeline(const PipelineConfig& config)
     : config_(config),
       nav_offset_ns_(std::llround(config.nav_time_offset_ms * 1e6)),
+      slope_prior_{config.level_prior_share, std::tan(config.level_prior_deg * kDegToRad),
+                   std::tan(config.slope_prior_deg * kDegToRad)},
       rays_(config.mount),
       prefilter_(config.prefilter),
       height_(config.height),
@@ -336,12 +338,9 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     // there to below, as far as the lines seen so far tell it, the slope prior
     // where they tell little. The rise's error is common to the next scans
     // too: the filter does not average it away.
-    const TerrainRise rise = lines_.rise_between(below_ne, seen_ne, line_sigma,
-                                                 std::tan(config_.slope_prior_deg * kDegToRad),
-                                                 config_.terrain.rise_radius_m);
+    const TerrainRise rise = lines_.rise_between(below_ne, seen_ne, line_sigma, slope_prior_, config_.terrain.rise_radius_m);
     const double delta = rise.ok ? rise.delta_d : 0.0;
-    common = rise.ok ? rise.sigma_m
-                     : (below_ne - seen_ne).norm() * std::tan(config_.slope_prior_deg * kDegToRad);
+    common = rise.ok ? rise.sigma_m : (below_ne - seen_ne).norm() * slope_prior_.sigma();
     common = std::hypot(common, config_.unseen_ground_sigma_m);
     has = true;
     z = line_d - r.pose.p_ned.z() + delta;

@@ -167,10 +167,16 @@ void LineProfile::add(const Eigen::Vector2d& seen_ne, const Eigen::Vector2d& pla
   size_ = std::min(size_ + 1, kCapacity);
 }
 
+double SlopePrior::sigma() const {
+  if (level_share <= 0.0 || level_share >= 1.0 || level_sigma <= 0.0) return slope_sigma;
+  return std::sqrt(level_share * level_sigma * level_sigma + (1.0 - level_share) * slope_sigma * slope_sigma);
+}
+
 TerrainRise LineProfile::rise_between(const Eigen::Vector2d& below, const Eigen::Vector2d& ahead,
-                                      double line_sigma_m, double slope_prior_sigma, double radius_m) const {
+                                      double line_sigma_m, const SlopePrior& prior, double radius_m) const {
   TerrainRise rise;
-  if (slope_prior_sigma <= 0.0 || line_sigma_m <= 0.0) return rise;
+  const bool two_parts = prior.level_share > 0.0 && prior.level_share < 1.0 && prior.level_sigma > 0.0;
+  if (prior.slope_sigma <= 0.0 || line_sigma_m <= 0.0) return rise;
   const auto near = [&](const Line& l) { return (l.placed_ne - ahead).squaredNorm() <= radius_m * radius_m; };
   // Weighted by the lines merged into each entry.
   double n = 0.0, w_total = 0.0, z_sum = 0.0, inverse_weights = 0.0;
@@ -208,11 +214,37 @@ TerrainRise LineProfile::rise_between(const Eigen::Vector2d& below, const Eigen:
   constexpr double kPlaceSpread_m2 = 0.01;  // (0.1 m)^2 per line
   const Eigen::Matrix2d s_ww_inv = (s_ww + w_total * kPlaceSpread_m2 * Eigen::Matrix2d::Identity()).inverse();
   const Eigen::Matrix2d a = s_wx.transpose() * s_ww_inv;  // s_xw s_ww^-1
-  const Eigen::Matrix2d information =
-      a * s_wx / line_var + Eigen::Matrix2d::Identity() / (slope_prior_sigma * slope_prior_sigma);
-  const Eigen::LDLT<Eigen::Matrix2d> ldlt(information);
-  const Eigen::Vector2d slope = ldlt.solve(a * s_wz / line_var);
-  const Eigen::Matrix2d slope_cov = ldlt.solve(Eigen::Matrix2d::Identity());
+  const Eigen::Matrix2d data_information = a * s_wx / line_var;
+  const Eigen::Vector2d data_vector = a * s_wz / line_var;
+  // Each part of the prior: its posterior (mean, covariance) and how likely
+  // the lines are under it, log p(lines | part) up to a common constant:
+  // log |prior information|^1/2 - log |posterior information|^1/2 + b' mean / 2.
+  struct Part {
+    Eigen::Vector2d mean;
+    Eigen::Matrix2d cov;
+    double log_weight;
+  };
+  const auto part = [&](double share, double sigma) {
+    const Eigen::Matrix2d information = data_information + Eigen::Matrix2d::Identity() / (sigma * sigma);
+    const Eigen::LDLT<Eigen::Matrix2d> ldlt(information);
+    Part p;
+    p.mean = ldlt.solve(data_vector);
+    p.cov = ldlt.solve(Eigen::Matrix2d::Identity());
+    p.log_weight = std::log(share) - 2.0 * std::log(sigma) - 0.5 * std::log(information.determinant()) +
+                   0.5 * data_vector.dot(p.mean);
+    return p;
+  };
+  const Part sloped = part(two_parts ? 1.0 - prior.level_share : 1.0, prior.slope_sigma);
+  Eigen::Vector2d slope = sloped.mean;
+  Eigen::Matrix2d slope_cov = sloped.cov;
+  if (two_parts) {
+    const Part level = part(prior.level_share, prior.level_sigma);
+    const double w_level = 1.0 / (1.0 + std::exp(std::clamp(sloped.log_weight - level.log_weight, -50.0, 50.0)));
+    slope = w_level * level.mean + (1.0 - w_level) * sloped.mean;
+    // The mixture's covariance: each part's, and the spread of their means.
+    slope_cov = w_level * (level.cov + level.mean * level.mean.transpose()) +
+                (1.0 - w_level) * (sloped.cov + sloped.mean * sloped.mean.transpose()) - slope * slope.transpose();
+  }
   // The lines' scatter about the plane beyond their own noise: the ground
   // departs from a plane, and below may too.
   double residual = 0.0;

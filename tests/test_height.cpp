@@ -120,12 +120,17 @@ TEST_CASE("terrain method: hovering where it never flew, a height with the slope
   HeightEstimate h;
   for (int i = 0; i < 40; ++i) h = pipeline->process(world.scan_from(hover, mount, i * kScanPeriodNs), nav).height;
   // One scan line 14.1 m ahead says nothing about a slope between there and
-  // below: the height is the scan's, with the 3 deg slope prior over 14.1 m
-  // (0.74 m) and the unseen-ground 0.15 m in its sigma.
+  // below: the height is the scan's, with the slope prior over 14.1 m (its two
+  // parts as likely as before: half level within 1 deg, half within 5 deg,
+  // 0.89 m) and the unseen-ground 0.15 m in its sigma.
   REQUIRE(h.valid());
   CHECK(h.source == HeightSource::kScan);
   CHECK(h.height_m == Approx(3.0).margin(0.01));
-  const double prior = 3.0 / std::tan(12.0 * kDegToRad) * std::tan(3.0 * kDegToRad);
+  const PipelineConfig defaults;
+  const SlopePrior slope_prior{defaults.level_prior_share, std::tan(defaults.level_prior_deg * kDegToRad),
+                               std::tan(defaults.slope_prior_deg * kDegToRad)};
+  const double prior = 3.0 / std::tan(12.0 * kDegToRad) * slope_prior.sigma();
+  CHECK(prior == Approx(0.89).margin(0.01));
   CHECK(h.sigma_m == Approx(std::hypot(prior, 0.15)).epsilon(0.05));
 }
 

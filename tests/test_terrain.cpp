@@ -194,7 +194,7 @@ TEST_CASE("line profile: a hover's attitude noise is no slope, the prior holds")
   std::normal_distribution<double> pitch(0.0, 0.5 * M_PI / 180.0);
   for (int k = 0; k < 2400; ++k) add_line(lines, 0.0, 3.0, pitch(rng));  // a minute in one place
   const double prior = std::tan(3.0 * M_PI / 180.0);
-  const TerrainRise rise = lines.rise_between({0.0, 0.0}, {14.1, 0.0}, 0.12, prior, 20.0);
+  const TerrainRise rise = lines.rise_between({0.0, 0.0}, {14.1, 0.0}, 0.12, SlopePrior{0.0, 0.0, prior}, 20.0);
   REQUIRE(rise.ok);
   // A plain fit of depth over the lines' seen places would find the rays'
   // own slope (1 / tan 12 deg) and carry the ground 14 m by metres.
@@ -212,12 +212,46 @@ TEST_CASE("line profile: a pass over a 5 deg slope learns the slope, honest abou
     LineProfile lines;
     double n = 0.0;
     for (int k = 0; k < 80; ++k, n += 0.125) add_line(lines, n, 3.0 + slope * (n + 14.1), pitch(rng));  // 2 s at 5 m/s
-    const TerrainRise rise = lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, std::tan(3.0 * M_PI / 180.0), 20.0);
+    const TerrainRise rise = lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, SlopePrior{0.0, 0.0, std::tan(3.0 * M_PI / 180.0)}, 20.0);
     REQUIRE(rise.ok);
     CHECK(rise.sigma_m < 0.2);  // far less than the prior's 0.74 m
     if (std::abs(rise.delta_d - (-slope * 14.1)) <= 2.0 * rise.sigma_m) ++within;
   }
   CHECK(within >= 34);  // about 95 % of 40 within 2 sigma
+}
+
+TEST_CASE("line profile: the two-part prior holds level ground near level and lets a slope through") {
+  const double deg = M_PI / 180.0;
+  const SlopePrior one_part{0.0, 0.0, std::tan(5.0 * deg)};
+  const SlopePrior two_parts{0.5, std::tan(1.0 * deg), std::tan(5.0 * deg)};
+  std::mt19937 rng(8);
+  std::normal_distribution<double> pitch(0.0, 0.5 * deg);
+  constexpr int kFlights = 40;
+  // A second over level ground: the lines' noise alone fits a slope.
+  double one_part_error = 0.0, two_parts_error = 0.0;
+  for (int flight = 0; flight < kFlights; ++flight) {
+    LineProfile lines;
+    double n = 0.0;
+    for (int k = 0; k < 40; ++k, n += 0.125) add_line(lines, n, 3.0, pitch(rng));
+    one_part_error += std::abs(lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, one_part, 20.0).delta_d);
+    two_parts_error += std::abs(lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, two_parts, 20.0).delta_d);
+  }
+  CHECK(two_parts_error < 0.8 * one_part_error);  // 0.75 on these draws
+  // Two seconds over a 5 deg slope: the sloped part takes over, honest about it.
+  const double slope = std::tan(5.0 * deg);
+  int within = 0;
+  double mean = 0.0;
+  for (int flight = 0; flight < kFlights; ++flight) {
+    LineProfile lines;
+    double n = 0.0;
+    for (int k = 0; k < 80; ++k, n += 0.125) add_line(lines, n, 3.0 + slope * (n + 14.1), pitch(rng));
+    const TerrainRise rise = lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, two_parts, 20.0);
+    REQUIRE(rise.ok);
+    mean += rise.delta_d / kFlights;
+    if (std::abs(rise.delta_d - (-slope * 14.1)) <= 2.0 * rise.sigma_m) ++within;
+  }
+  CHECK(mean == Approx(-slope * 14.1).margin(0.15));
+  CHECK(within >= 34);
 }
 
 TEST_CASE("height filter: a measurement with an independent common error is weighed by its whole error") {

@@ -57,9 +57,12 @@ struct PipelineConfig {
   // (NoiseEstimate); this is what it is taken to be until then.
   double scan_height_sigma_m = 0.15;
   // Where the ground between the scan line and below is little known, the
-  // slope is taken as 0 +- this (the terrain the product flies over); the ground
-  // seen, as it accumulates, takes over.
-  double slope_prior_deg = 3.0;
+  // slope is taken from the terrain the product flies over: level within
+  // level_prior_deg (a share level_prior_share of it) or sloped within
+  // slope_prior_deg (SlopePrior); the ground seen, as it accumulates, takes over.
+  double slope_prior_deg = 5.0;
+  double level_prior_deg = 1.0;
+  double level_prior_share = 0.5;
   // The ground below, where it was never seen, may differ from the plane of the
   // ground around it (a ditch, a step) by about this.
   double unseen_ground_sigma_m = 0.10;
@@ -136,6 +139,7 @@ class Pipeline {
  private:
   PipelineConfig config_;
   std::int64_t nav_offset_ns_;  // config_.nav_time_offset_ms, for every pose lookup
+  SlopePrior slope_prior_;      // config_'s slope prior, as tangents
   RayTable rays_;
   void finish_height(ScanResult& r, HeightStatus status_override);
   void add_level_runs(ScanResult& r);

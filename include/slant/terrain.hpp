@@ -26,6 +26,19 @@ struct TerrainConfig {
 };
 
 // How much the ground below lies lower (d larger) than the ground ahead.
+// What the ground's slope is before any line tells it: most fields are nearly
+// level, some slope. A mixture of two zero-mean Gaussians on each component of
+// the slope (tangents): level ground (share level_share, spread level_sigma)
+// and sloped ground (spread slope_sigma). Lines over level ground then shrink
+// toward level far more than a single wide prior lets them, while a real slope
+// soon outweighs the level part. level_share 0: one Gaussian of slope_sigma.
+struct SlopePrior {
+  double level_share = 0.0;
+  double level_sigma = 0.0;
+  double slope_sigma = 0.0;
+  double sigma() const;  // of the mixture, each way: what it says with no lines
+};
+
 struct TerrainRise {
   bool ok = false;
   double delta_d = 0.0;  // ground_d(below) - ground_d(ahead) [m]
@@ -107,11 +120,12 @@ class LineProfile {
   // seen_ne: where the line's points are; placed_ne: the error-free place.
   void add(const Eigen::Vector2d& seen_ne, const Eigen::Vector2d& placed_ne, double ground_d);
   // Rise from ahead to below, from the lines placed within radius_m of ahead,
-  // each with the white error line_sigma_m, the slope (each way) a priori
-  // within slope_prior_sigma (a tangent). Its sigma_m holds the slope's
-  // posterior uncertainty over the way and the ground's departure from a plane.
+  // each with the white error line_sigma_m, the slope a priori as `prior`
+  // says. Its sigma_m holds the slope's posterior uncertainty over the way
+  // (the mixture's, both parts weighed by how well they explain the lines) and
+  // the ground's departure from a plane.
   TerrainRise rise_between(const Eigen::Vector2d& below_ne, const Eigen::Vector2d& ahead_ne, double line_sigma_m,
-                           double slope_prior_sigma, double radius_m) const;
+                           const SlopePrior& prior, double radius_m) const;
   // A shadow below: two successive lines whose ground jumps far ahead while
   // their places move on by little (the ground beyond a step down or a
   // ditch's near rim hides from the tilted rays), and below lies between
