@@ -51,20 +51,22 @@ const Scan& ScanFilter::apply(const Scan& in) {
   if (in.has_intensity) std::copy(in.intensity.begin(), in.intensity.begin() + n, out_.intensity.begin());
 
   // Neighbouring values are `cluster` steps apart; a neighbour is the nearest
-  // value with a return within two values (one lost return does not hide a veil).
+  // value with a return within three values (two lost returns do not hide a veil).
   // The line from return i (range ri) to a neighbour's (rj, k values away) runs
   // along ray i when rj sin(k delta) < tan(veil) |rj cos(k delta) - ri|; with
   // cos(k delta) taken as 1 (0.3 mm at 30 m): |rj - ri| > rj sin(k delta) / tan(veil).
   const double delta = std::max(1, in.cluster) * 2.0 * kPi / kStepsPerTurn;
-  const float along[3] = {0.0f, static_cast<float>(std::sin(delta) / tan_veil_),
-                          static_cast<float>(std::sin(2.0 * delta) / tan_veil_)};
+  const float along[4] = {0.0f, static_cast<float>(std::sin(delta) / tan_veil_),
+                          static_cast<float>(std::sin(2.0 * delta) / tan_veil_),
+                          static_cast<float>(std::sin(3.0 * delta) / tan_veil_)};
   const float min_jump_mm = static_cast<float>(config_.spurious_min_jump_m * 1000.0);
   const float jump_rel = static_cast<float>(config_.spurious_min_jump_rel);
-  // The ranges with two values of "no return" either side: no bounds checks below.
-  padded_[0] = padded_[1] = 0u;
-  std::copy(in.range_mm.begin(), in.range_mm.begin() + n, padded_.begin() + 2);
-  padded_[static_cast<std::size_t>(n) + 2] = padded_[static_cast<std::size_t>(n) + 3] = 0u;
-  const std::uint32_t* r = padded_.data() + 2;
+  // The ranges with three values of "no return" either side: no bounds checks below.
+  padded_[0] = padded_[1] = padded_[2] = 0u;
+  std::copy(in.range_mm.begin(), in.range_mm.begin() + n, padded_.begin() + 3);
+  padded_[static_cast<std::size_t>(n) + 3] = padded_[static_cast<std::size_t>(n) + 4] =
+      padded_[static_cast<std::size_t>(n) + 5] = 0u;
+  const std::uint32_t* r = padded_.data() + 3;
 
   for (int i = 0; i < n; ++i) {
     const std::uint32_t mm = r[i];
@@ -89,7 +91,21 @@ const Scan& ScanFilter::apply(const Scan& in) {
     int kl = 1, kr = 1;
     std::uint32_t l = left, rr = right;
     if (!valid(l)) l = r[i - 2], kl = 2;
+    if (!valid(l)) l = r[i - 3], kl = 3;
     if (!valid(rr)) rr = r[i + 2], kr = 2;
+    if (!valid(rr)) rr = r[i + 3], kr = 3;
+    if (!valid(l) != !valid(rr)) {
+      // Nothing on one side for three values, and a jump to the other: what
+      // lies between an edge and the sky (a mixed pixel, or a thin object
+      // beside the edge, which the scans before confirm).
+      const float other = static_cast<float>(valid(l) ? l : rr);
+      if (std::abs(other - ri) > std::max(min_jump_mm, jump_rel * std::min(other, ri)) && !confirmed(in.step_of(i), mm)) {
+        removal_[static_cast<std::size_t>(i)] = Removal::kVeil;
+        out_.range_mm[static_cast<std::size_t>(i)] = kRemovedCode;
+        ++stats_.veils;
+      }
+      continue;
+    }
     if (!valid(l) || !valid(rr)) continue;
     if ((l < mm) == (rr < mm) || l == mm || rr == mm) continue;  // not between
     const float fl = static_cast<float>(l), fr = static_cast<float>(rr);

@@ -71,6 +71,35 @@ TEST_CASE("prefilter: a mixed pixel between a pillar and the ground behind is re
   CHECK(out.range_mm[541] == 14000);
 }
 
+TEST_CASE("prefilter: a mixed pixel beside two lost returns is still seen between its neighbours") {
+  auto s = scan_of(18000);                                                          // far ground
+  for (int i = 541; i < 560; ++i) s->range_mm[static_cast<std::size_t>(i)] = 4700;  // a near object
+  s->range_mm[538] = s->range_mm[539] = 1;                                          // lost at grazing
+  s->range_mm[540] = 6700;                                                          // the veil
+  ScanFilter f;
+  f.apply(*s);
+  CHECK(f.removal(540) == Removal::kVeil);
+  CHECK(removed(f, s->count) == 1);
+}
+
+TEST_CASE("prefilter: a return between an edge and the sky goes, unless the scans before saw it there") {
+  auto s = scan_of(1);                                                              // sky
+  for (int i = 500; i < 540; ++i) s->range_mm[static_cast<std::size_t>(i)] = 3800;  // a near object's edge
+  s->range_mm[540] = 12600;                                                         // beside it, then sky
+  ScanFilter f;
+  f.apply(*s);
+  CHECK(f.removal(540) == Removal::kVeil);
+  CHECK(removed(f, s->count) == 1);
+  // A thin pole 12.6 m away just beside the edge, in every scan: kept from
+  // the second scan on, as an isolated return is.
+  ScanFilter pole;
+  auto first = scan_of(1);
+  first->range_mm[540] = 12600;  // seen alone first (sky both sides): removed, and remembered
+  pole.apply(*first);
+  pole.apply(*s);
+  CHECK(pole.removal(540) == Removal::kKept);
+}
+
 TEST_CASE("prefilter: two mixed pixels in a row at one edge are both removed") {
   auto s = scan_of(14000);
   for (int i = 500; i < 540; ++i) s->range_mm[static_cast<std::size_t>(i)] = 10000;

@@ -84,7 +84,7 @@ class ScanFilter {
   ScanFilterConfig config_;
   double tan_veil_ = 0.0;
   Scan out_;
-  std::array<std::uint32_t, kMaxSteps + 4> padded_{};
+  std::array<std::uint32_t, kMaxSteps + 6> padded_{};
   std::array<Removal, kMaxSteps> removal_{};
   // Raw ranges of the last scans by step, mixed pixels as 0 (0: no value).
   std::array<std::array<std::uint32_t, kMaxSteps>, kMaxHistory> history_{};
