@@ -338,7 +338,8 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     // there to below, as far as the lines seen so far tell it, the slope prior
     // where they tell little. The rise's error is common to the next scans
     // too: the filter does not average it away.
-    const TerrainRise rise = lines_.rise_between(below_ne, seen_ne, line_sigma, slope_prior_, config_.terrain.rise_radius_m);
+    const TerrainRise rise =
+        lines_.rise_between(below_ne, seen_ne, line_sigma, slope_prior_, config_.terrain.rise_radius_m);
     const double delta = rise.ok ? rise.delta_d : 0.0;
     common = rise.ok ? rise.sigma_m : (below_ne - seen_ne).norm() * slope_prior_.sigma();
     common = std::hypot(common, config_.unseen_ground_sigma_m);

@@ -99,7 +99,8 @@ const Scan& ScanFilter::apply(const Scan& in) {
       // lies between an edge and the sky (a mixed pixel, or a thin object
       // beside the edge, which the scans before confirm).
       const float other = static_cast<float>(valid(l) ? l : rr);
-      if (std::abs(other - ri) > std::max(min_jump_mm, jump_rel * std::min(other, ri)) && !confirmed(in.step_of(i), mm)) {
+      const float jump_mm = std::max(min_jump_mm, jump_rel * std::min(other, ri));
+      if (std::abs(other - ri) > jump_mm && !confirmed(in.step_of(i), mm)) {
         removal_[static_cast<std::size_t>(i)] = Removal::kVeil;
         out_.range_mm[static_cast<std::size_t>(i)] = kRemovedCode;
         ++stats_.veils;

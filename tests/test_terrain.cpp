@@ -212,7 +212,8 @@ TEST_CASE("line profile: a pass over a 5 deg slope learns the slope, honest abou
     LineProfile lines;
     double n = 0.0;
     for (int k = 0; k < 80; ++k, n += 0.125) add_line(lines, n, 3.0 + slope * (n + 14.1), pitch(rng));  // 2 s at 5 m/s
-    const TerrainRise rise = lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, SlopePrior{0.0, 0.0, std::tan(3.0 * M_PI / 180.0)}, 20.0);
+    const SlopePrior prior{0.0, 0.0, std::tan(3.0 * M_PI / 180.0)};
+    const TerrainRise rise = lines.rise_between({n, 0.0}, {n + 14.1, 0.0}, 0.12, prior, 20.0);
     REQUIRE(rise.ok);
     CHECK(rise.sigma_m < 0.2);  // far less than the prior's 0.74 m
     if (std::abs(rise.delta_d - (-slope * 14.1)) <= 2.0 * rise.sigma_m) ++within;

@@ -25,7 +25,6 @@ struct TerrainConfig {
   double rise_radius_m = 20.0;
 };
 
-// How much the ground below lies lower (d larger) than the ground ahead.
 // What the ground's slope is before any line tells it: most fields are nearly
 // level, some slope. A mixture of two zero-mean Gaussians on each component of
 // the slope (tangents): level ground (share level_share, spread level_sigma)
@@ -39,6 +38,7 @@ struct SlopePrior {
   double sigma() const;  // of the mixture, each way: what it says with no lines
 };
 
+// How much the ground below lies lower (d larger) than the ground ahead.
 struct TerrainRise {
   bool ok = false;
   double delta_d = 0.0;  // ground_d(below) - ground_d(ahead) [m]
