@@ -76,7 +76,7 @@ class QuickEvaluation(unittest.TestCase):
         self.assertEqual(h["runs"], 3)  # its own seed and two more
         self.assertEqual(h["valid_scans"], 3 * 480)
         own = self.summary["runs"]["imav2010/ours"]["height"]
-        self.assertGreaterEqual(h["worst_max_m"], own["max_m"])
+        self.assertGreaterEqual(h["max_m"], own["max_m"])  # the worst of its seeds
         self.assertTrue(0.003 < h["rmse_m"] < 0.3, h["rmse_m"])
         self.assertTrue(0.5 < h["within_2sigma"] <= 1.0, h["within_2sigma"])
         self.assertEqual(seeds["pooled"]["valid_scans"], h["valid_scans"])

@@ -45,11 +45,9 @@ class SeedStudy:
     samples: dict  # scenario -> [Scenario/RunScore height samples, own seed first]
 
     def pooled(self, name=None) -> dict:
+        """metrics.pooled_height over one scenario's seeds (its max_m: the worst of them), or over all."""
         runs = self.samples.get(name, []) if name else [r for rs in self.samples.values() for r in rs]
         return metrics.pooled_height(runs)
-
-    def worst_max(self, name) -> float:
-        return max((float(np.abs(r[0]).max()) for r in self.samples.get(name, []) if len(r[0])), default=math.nan)
 
 
 @dataclass
@@ -511,7 +509,7 @@ def seed_section(ctx) -> list:
             continue
         h = st.pooled(n)
         body.append([n, height_class(ctx, n)[0], str(h["runs"]), _pct(h["availability"]), fmt(h["rmse_m"], 3),
-                     fmt(st.worst_max(n), 3), _pct(h["within_2sigma"], kCover2Each),
+                     fmt(h["max_m"], 3), _pct(h["within_2sigma"], kCover2Each),
                      _pct(h["within_3sigma"], (kCover3Each,))])
     h = st.pooled()
     body.append(["**all (pooled)**", "—", str(h["runs"]), _pct(h["availability"]), fmt(h["rmse_m"], 3),
@@ -762,7 +760,6 @@ def summary(ctx, rows) -> dict:
         "height_targets": height_targets,
         "seeds": None if ctx.seeds is None else {
             "mode": ctx.seeds.mode, "further": ctx.seeds.further, "step": ctx.seeds.step,
-            "scenarios": {n: {**{k: clean(v) for k, v in ctx.seeds.pooled(n).items()},
-                              "worst_max_m": clean(ctx.seeds.worst_max(n))} for n in ctx.seeds.samples},
+            "scenarios": {n: {k: clean(v) for k, v in ctx.seeds.pooled(n).items()} for n in ctx.seeds.samples},
             "pooled": {k: clean(v) for k, v in ctx.seeds.pooled().items()}},
     }
