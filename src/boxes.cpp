@@ -59,6 +59,7 @@ void add_to_column(Box& b, const BoxColumn& add) {
   col->sum_e += add.sum_e;
   col->view_n += add.view_n;
   col->view_e += add.view_e;
+  col->max_lift = std::max(col->max_lift, add.max_lift);
   col->count = static_cast<std::uint16_t>(std::min(65535, col->count + add.count));
   if (add.last_scan != col->last_scan) {
     col->scans = static_cast<std::uint16_t>(std::min(65535, col->scans + add.scans));
@@ -66,7 +67,7 @@ void add_to_column(Box& b, const BoxColumn& add) {
   }
 }
 
-BoxColumn column_of(const Eigen::Vector3d& p, const Eigen::Vector2d& view, std::int64_t scan) {
+BoxColumn column_of(const Eigen::Vector3d& p, const Eigen::Vector2d& view, double lift, std::int64_t scan) {
   BoxColumn c;
   c.key_n = static_cast<std::int32_t>(std::floor(p.x() / Box::kColumnM));
   c.key_e = static_cast<std::int32_t>(std::floor(p.y() / Box::kColumnM));
@@ -75,6 +76,7 @@ BoxColumn column_of(const Eigen::Vector3d& p, const Eigen::Vector2d& view, std::
   c.sum_e = static_cast<float>(p.y() - c.key_e * Box::kColumnM);
   c.view_n = static_cast<float>(view.x());
   c.view_e = static_cast<float>(view.y());
+  c.max_lift = static_cast<float>(lift);
   c.count = 1;
   c.scans = 1;
   c.last_scan = scan;
@@ -109,6 +111,7 @@ PillarCore pillar_core(const Box& box, double pillar_width_m) {
     core.hits += c.count;
     core.min_d = std::min<double>(core.min_d, c.min_d);
     core.max_d = std::max<double>(core.max_d, c.max_d);
+    core.lift_m = std::max<double>(core.lift_m, c.max_lift);
     kn0 = std::min(kn0, c.key_n);
     kn1 = std::max(kn1, c.key_n);
     ke0 = std::min(ke0, c.key_e);
@@ -393,11 +396,11 @@ void BoxMerger::begin_scan(std::int64_t scan_index) {
   last_slot_ = -1;
 }
 
-std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p, const Eigen::Vector2d& view_ne) {
+std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p, const Eigen::Vector2d& view_ne, double lift_m) {
   int slot = find_box(p);
   if (slot < 0) {
     slot = new_box(p);
-    add_to_column(pool_[static_cast<std::size_t>(slot)], column_of(p, view_ne, scan_));
+    add_to_column(pool_[static_cast<std::size_t>(slot)], column_of(p, view_ne, lift_m, scan_));
   } else {
     Box& b = pool_[static_cast<std::size_t>(slot)];
     const bool grows = (p.array() < b.min_ned.array()).any() || (p.array() > b.max_ned.array()).any();
@@ -411,7 +414,7 @@ std::uint32_t BoxMerger::add_point(const Eigen::Vector3d& p, const Eigen::Vector
       ++b.scans_hit;
       touched_.push_back(slot);
     }
-    add_to_column(b, column_of(p, view_ne, scan_));
+    add_to_column(b, column_of(p, view_ne, lift_m, scan_));
     if (grows) register_box(slot);
   }
   last_slot_ = slot;

@@ -308,6 +308,7 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.number("max_footprint_m", g.max_footprint_m, 0.01, 100.0);
     s.number("max_base_m", g.max_base_m, 0.0, 100.0);
     s.number("min_core_extent_m", g.min_core_extent_m, 0.0, 100.0);
+    s.number("min_core_lift_m", g.min_core_lift_m, 0.0, 100.0);
     s.integer("min_core_hits", g.min_core_hits, 1, 1 << 20);
     s.integer("min_core_scans", g.min_core_scans, 1, 1 << 20);
     s.integer("max_scans_unseen", g.max_scans_unseen, 0, 1 << 20);
@@ -494,6 +495,7 @@ std::string to_toml(const Config& c) {
     << "max_footprint_m = " << p.gate_tracker.max_footprint_m << "\n"
     << "max_base_m = " << p.gate_tracker.max_base_m << "\n"
     << "min_core_extent_m = " << p.gate_tracker.min_core_extent_m << "\n"
+    << "min_core_lift_m = " << p.gate_tracker.min_core_lift_m << "\n"
     << "min_core_hits = " << p.gate_tracker.min_core_hits << "\n"
     << "min_core_scans = " << p.gate_tracker.min_core_scans << "\n"
     << "max_scans_unseen = " << p.gate_tracker.max_scans_unseen << "\n"

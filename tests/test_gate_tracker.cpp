@@ -1,3 +1,6 @@
+#include <algorithm>
+#include <cmath>
+
 #include <catch2/catch.hpp>
 
 #include "slant/gate_tracker.hpp"
@@ -13,10 +16,11 @@ GroundPlane flat_ground() {
   return g;
 }
 
-// One scan's hits on a pillar at (n, e) whose scan line has climbed to `height`.
+// One scan's hits on a pillar at (n, e) whose scan line has climbed to
+// `height` above the (flat, level) ground.
 void hit_pillar(BoxMerger& m, double n, double e, double height) {
-  m.add_point(Eigen::Vector3d(n - 0.05, e - 0.02, -height), Eigen::Vector2d(1, 0));
-  m.add_point(Eigen::Vector3d(n - 0.05, e + 0.02, -height), Eigen::Vector2d(1, 0));
+  m.add_point(Eigen::Vector3d(n - 0.05, e - 0.02, -height), Eigen::Vector2d(1, 0), height);
+  m.add_point(Eigen::Vector3d(n - 0.05, e + 0.02, -height), Eigen::Vector2d(1, 0), height);
 }
 
 struct Scene {
@@ -113,13 +117,47 @@ TEST_CASE("decoys do not make a gate: 5 m pair, pair off the path, flags in the 
     hit_pillar(m, 0.0, 9.0, h);   // 6 m apart but 12 m to the side of the path
     hit_pillar(m, 0.0, 15.0, h);
     // A flag pair 6 m apart hanging 1.5 m above the ground.
-    m.add_point(Eigen::Vector3d(0.0, -9.0, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
-    m.add_point(Eigen::Vector3d(0.0, -3.0 - 0.5, -1.5 - 0.01 * (static_cast<int>(ahead * 8) % 10)), Eigen::Vector2d(1, 0));
+    const double flag = 1.5 + 0.01 * (static_cast<int>(ahead * 8) % 10);
+    m.add_point(Eigen::Vector3d(0.0, -9.0, -flag), Eigen::Vector2d(1, 0), flag);
+    m.add_point(Eigen::Vector3d(0.0, -3.0 - 0.5, -flag), Eigen::Vector2d(1, 0), flag);
     // Ground bumps 6 m apart: they stop growing at 0.12 m.
-    m.add_point(Eigen::Vector3d(0.0, -6.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
-    m.add_point(Eigen::Vector3d(0.0, 0.0, -std::min(h, 0.12)), Eigen::Vector2d(1, 0));
+    const double bump = std::min(h, 0.12);
+    m.add_point(Eigen::Vector3d(0.0, -6.0, -bump), Eigen::Vector2d(1, 0), bump);
+    m.add_point(Eigen::Vector3d(0.0, 0.0, -bump), Eigen::Vector2d(1, 0), bump);
   });
   CHECK(reported == 0);
+}
+
+// Far ahead, attitude noise moves a whole scan line up or down by tenths of
+// a metre: bumps of rough ground, each hit only just above its own scan's
+// ground, then pile up into a column that looks tall in NED.
+void noisy_bumps(BoxMerger& m, double h, double aircraft_n) {
+  const double line_offset = 0.3 * std::sin(aircraft_n * 37.0);  // the scan's own error, +-0.3 m
+  const double lift = 0.1 + 0.05 * std::min(h, 1.0);             // never over 0.15 m above its ground
+  for (const double e : {-3.1, 2.9}) {
+    m.add_point(Eigen::Vector3d(-0.05, e, -lift - line_offset), Eigen::Vector2d(1, 0), lift);
+    m.add_point(Eigen::Vector3d(-0.05, e + 0.03, -lift - line_offset), Eigen::Vector2d(1, 0), lift);
+  }
+}
+
+TEST_CASE("rough ground that attitude noise stacks into tall columns is not a gate") {
+  CHECK(scans_with_gate(noisy_bumps) == 0);
+
+  // The columns pass every other pillar test: what rejects them is that no
+  // hit stood clearly above its own scan's ground.
+  GateTrackerConfig lenient;
+  lenient.min_core_lift_m = 0.0;
+  Scene s;
+  s.tracker = GateTracker(lenient);
+  int reported = 0;
+  for (int k = 0; k < 120; ++k) {
+    const TrackedGate& g = s.step(-16.0 + 0.125 * k, [](BoxMerger& m, double aircraft_n, std::int64_t) {
+      double h = 0.0;
+      if (scan_line_height(aircraft_n, h)) noisy_bumps(m, h, aircraft_n);
+    });
+    if (g.reported()) ++reported;
+  }
+  CHECK(reported > 20);
 }
 
 TEST_CASE("a pillar line that does not face the approach is not a gate") {
@@ -135,10 +173,10 @@ TEST_CASE("the pillar core ignores a flag merged into its box") {
   for (int s = 0; s < 40; ++s) {
     m.begin_scan(s);
     const double h = 0.15 + 0.027 * s;
-    m.add_point(Eigen::Vector3d(-0.05, 2.99, -h), Eigen::Vector2d(1, 0));
-    m.add_point(Eigen::Vector3d(-0.05, 3.02, -h), Eigen::Vector2d(1, 0));
+    m.add_point(Eigen::Vector3d(-0.05, 2.99, -h), Eigen::Vector2d(1, 0), h);
+    m.add_point(Eigen::Vector3d(-0.05, 3.02, -h), Eigen::Vector2d(1, 0), h);
     if (h > 0.6 && h < 1.0) {  // a 0.5 m flag on the pillar's outer side, hit by five rays
-      for (int k = 0; k < 5; ++k) m.add_point(Eigen::Vector3d(-0.05, 3.10 + 0.09 * k, -h), Eigen::Vector2d(1, 0));
+      for (int k = 0; k < 5; ++k) m.add_point(Eigen::Vector3d(-0.05, 3.10 + 0.09 * k, -h), Eigen::Vector2d(1, 0), h);
     }
     m.end_scan(Eigen::Vector3d(-14, 0, -3));
   }
@@ -151,4 +189,5 @@ TEST_CASE("the pillar core ignores a flag merged into its box") {
   CHECK(core.center_ne.x() == Approx(0.0).margin(0.01));  // near face at -0.05, + half the width
   CHECK(core.footprint_m <= 0.2);
   CHECK(core.extent_m() == Approx(0.027 * 39).margin(0.01));
+  CHECK(core.lift_m == Approx(0.15 + 0.027 * 39).margin(0.01));
 }

@@ -44,6 +44,7 @@ struct BoxColumn {
   float min_d = 0, max_d = 0;
   float sum_n = 0, sum_e = 0;    // hit positions, relative to the column's corner
   float view_n = 0, view_e = 0;  // sum of the horizontal unit directions the hits were seen from
+  float max_lift = 0;            // the most a hit stood above its own scan's ground [m]
   std::uint16_t count = 0;
   std::uint16_t scans = 0;       // distinct scans that hit it
   std::int64_t last_scan = -1;
@@ -83,6 +84,7 @@ struct PillarCore {
   double footprint_m = 0;       // horizontal size of the core columns
   int hits = 0;
   int scans = 0;                // distinct scans that hit the tallest column
+  double lift_m = 0;            // the most a core hit stood above its own scan's ground
   double extent_m() const { return max_d - min_d; }
 };
 PillarCore pillar_core(const Box& box, double pillar_width_m);
@@ -93,8 +95,11 @@ class BoxMerger {
 
   void begin_scan(std::int64_t scan_index);
   // Adds an obstacle point; returns the id of the box it joined or started.
-  // view_ne: horizontal unit direction from the sensor to the point (or zero).
-  std::uint32_t add_point(const Eigen::Vector3d& p_ned, const Eigen::Vector2d& view_ne = Eigen::Vector2d::Zero());
+  // view_ne: horizontal unit direction from the sensor to the point (or zero);
+  // lift_m: its height above its own scan's ground (0 when not known: such
+  // hits never make a gate tracker's pillar).
+  std::uint32_t add_point(const Eigen::Vector3d& p_ned, const Eigen::Vector2d& view_ne = Eigen::Vector2d::Zero(),
+                          double lift_m = 0.0);
   // Merges the boxes touched this scan and retires boxes far from the aircraft.
   void end_scan(const Eigen::Vector3d& aircraft_ned);
 

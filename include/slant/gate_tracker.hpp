@@ -2,7 +2,9 @@
 // Beyond the paper: a gate that wires, flags, bumps and decoy pairs cannot
 // fool. A box takes part only if its core looks like a pillar — a thin column
 // standing on the ground, hit scan after scan, growing upward as the scan line
-// climbs it, still being hit — and a pair is a gate only if the pillars stand distance_m +-
+// climbs it, standing clearly above the ground in the scan that hit it (far
+// ahead, attitude noise alone stacks low bumps into a column that looks tall),
+// still being hit — and a pair is a gate only if the pillars stand distance_m +-
 // tolerance apart, their line faces the approach and the flight path goes
 // through it. The gate is tracked over time: tentative, confirmed once it has
 // held for confirm_scans, passed once the aircraft has crossed its line.
@@ -24,6 +26,8 @@ struct GateTrackerConfig {
   double max_footprint_m = 0.35;     // a pillar's core is thin
   double max_base_m = 0.6;           // its lowest hit is this close to the ground
   double min_core_extent_m = 0.10;   // its core has grown at least this tall
+  double min_core_lift_m = 0.2;      // and a core hit stood this high above its own scan's ground:
+                                     // twice the ground split's lift, more than rough ground reaches
   int min_core_hits = 4;
   int min_core_scans = 3;            // distinct scans on the core column
   int max_scans_unseen = 4;          // a pillar ahead is hit scan after scan: not hit for longer, not one
@@ -73,6 +77,7 @@ class GateTracker {
     Eigen::Vector2d center_ne;
     double top_d, bottom_d;
     double footprint_m;
+    double lift_m;         // the most a core hit stood above its own scan's ground
     int hits, core_scans;
     std::int64_t last_scan;
   };
