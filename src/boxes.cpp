@@ -59,6 +59,7 @@ void add_to_column(Box& b, const BoxColumn& add) {
   col->sum_e += add.sum_e;
   col->view_n += add.view_n;
   col->view_e += add.view_e;
+  col->min_lift = std::min(col->min_lift, add.min_lift);
   col->max_lift = std::max(col->max_lift, add.max_lift);
   col->count = static_cast<std::uint16_t>(std::min(65535, col->count + add.count));
   if (add.last_scan != col->last_scan) {
@@ -76,7 +77,7 @@ BoxColumn column_of(const Eigen::Vector3d& p, const Eigen::Vector2d& view, doubl
   c.sum_e = static_cast<float>(p.y() - c.key_e * Box::kColumnM);
   c.view_n = static_cast<float>(view.x());
   c.view_e = static_cast<float>(view.y());
-  c.max_lift = static_cast<float>(lift);
+  c.min_lift = c.max_lift = static_cast<float>(lift);
   c.count = 1;
   c.scans = 1;
   c.last_scan = scan;
@@ -100,6 +101,7 @@ PillarCore pillar_core(const Box& box, double pillar_width_m) {
   std::int32_t kn0 = tallest->key_n, kn1 = kn0, ke0 = tallest->key_e, ke1 = ke0;
   core.min_d = tallest->max_d;
   core.max_d = tallest->min_d;
+  core.base_lift_m = tallest->min_lift;
   for (int i = 0; i < box.n_columns; ++i) {
     const BoxColumn& c = box.columns[static_cast<std::size_t>(i)];
     if (std::abs(c.key_n - tallest->key_n) > 1 || std::abs(c.key_e - tallest->key_e) > 1) continue;
@@ -111,6 +113,7 @@ PillarCore pillar_core(const Box& box, double pillar_width_m) {
     core.hits += c.count;
     core.min_d = std::min<double>(core.min_d, c.min_d);
     core.max_d = std::max<double>(core.max_d, c.max_d);
+    core.base_lift_m = std::min<double>(core.base_lift_m, c.min_lift);
     core.lift_m = std::max<double>(core.lift_m, c.max_lift);
     kn0 = std::min(kn0, c.key_n);
     kn1 = std::max(kn1, c.key_n);

@@ -66,7 +66,7 @@ void GateTracker::grid_move(int k, double join_m) {
   grid_insert(k, join_m);
 }
 
-int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan) {
+int GateTracker::gather_pillars(const BoxMerger& boxes, std::int64_t scan) {
   int n = 0;
   if (++grid_stamp_ == 0) {  // stamps wrapped: clear them once
     grid_stamps_.fill(0);
@@ -126,7 +126,7 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     if (p == nullptr) {
       if (n == kMaxPillars) continue;
       p = &pillars_[static_cast<std::size_t>(n)];
-      *p = Pillar{b.id, core.center_ne, core.min_d, core.max_d, core.footprint_m, core.lift_m, core.hits, core.scans,
+      *p = Pillar{b.id, core.center_ne, core.min_d, core.max_d, core.footprint_m, core.base_lift_m, core.lift_m, core.hits, core.scans,
                   b.last_scan};
       grid_insert(n, join_m);
       ++n;
@@ -138,6 +138,7 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     p->top_d = std::min(p->top_d, core.min_d);
     p->bottom_d = std::max(p->bottom_d, core.max_d);
     p->footprint_m = std::max(p->footprint_m, core.footprint_m);
+    p->base_lift_m = std::min(p->base_lift_m, core.base_lift_m);
     p->lift_m = std::max(p->lift_m, core.lift_m);
     p->hits += core.hits;
     p->core_scans += core.scans;
@@ -150,9 +151,7 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, const GroundPlane& groun
     const Pillar& p = pillars_[static_cast<std::size_t>(k)];
     const bool ok = p.hits >= config_.min_core_hits && p.core_scans >= config_.min_core_scans &&
                     p.bottom_d - p.top_d >= config_.min_core_extent_m && p.lift_m >= config_.min_core_lift_m &&
-                    scan - p.last_scan <= config_.max_scans_unseen &&
-                    (!ground.valid ||
-                     ground.height_above(Eigen::Vector3d(p.center_ne.x(), p.center_ne.y(), p.bottom_d)) <= config_.max_base_m);
+                    scan - p.last_scan <= config_.max_scans_unseen && p.base_lift_m <= config_.max_base_m;
     if (ok) pillars_[static_cast<std::size_t>(kept++)] = p;
   }
   return kept;
@@ -170,7 +169,7 @@ const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane
     gate_ = TrackedGate{};
   }
 
-  const int n = gather_pillars(boxes, ground, scan);
+  const int n = gather_pillars(boxes, scan);
   const double lo = config_.distance_m * (1.0 - config_.tolerance);
   const double hi = config_.distance_m * (1.0 + config_.tolerance);
   const double cos_facing = std::cos(config_.max_facing_deg * kDegToRad);

@@ -160,6 +160,17 @@ TEST_CASE("rough ground that attitude noise stacks into tall columns is not a ga
   CHECK(reported > 20);
 }
 
+TEST_CASE("a pillar stands on the ground it was seen on, whatever a later scan's plane says there") {
+  Scene s;
+  // Heavy attitude noise tilts the plane of the scan line 14 m ahead: at the
+  // gate, metres behind that line, it lies 2 m off the ground.
+  s.ground.up_ned = Eigen::Vector3d(-0.2, 0.0, -1.0).normalized();
+  s.ground.point_ned = Eigen::Vector3d(14.0, 0.0, 0.0);
+  bool confirmed = false;
+  for (int k = 0; k < 120 && !confirmed; ++k) confirmed = s.step(-16.0 + 0.125 * k, gate_pillars).state == GateState::kConfirmed;
+  CHECK(confirmed);
+}
+
 TEST_CASE("a pillar line that does not face the approach is not a gate") {
   const int reported = scans_with_gate([](BoxMerger& m, double h, double) {
     hit_pillar(m, 0.0, 0.5, h);  // two pillars one behind the other along the path

@@ -44,7 +44,7 @@ struct BoxColumn {
   float min_d = 0, max_d = 0;
   float sum_n = 0, sum_e = 0;    // hit positions, relative to the column's corner
   float view_n = 0, view_e = 0;  // sum of the horizontal unit directions the hits were seen from
-  float max_lift = 0;            // the most a hit stood above its own scan's ground [m]
+  float min_lift = 0, max_lift = 0;  // the least and the most a hit stood above its own scan's ground [m]
   std::uint16_t count = 0;
   std::uint16_t scans = 0;       // distinct scans that hit it
   std::int64_t last_scan = -1;
@@ -84,7 +84,8 @@ struct PillarCore {
   double footprint_m = 0;       // horizontal size of the core columns
   int hits = 0;
   int scans = 0;                // distinct scans that hit the tallest column
-  double lift_m = 0;            // the most a core hit stood above its own scan's ground
+  double base_lift_m = 0;       // the least and the most a core hit stood above its own scan's ground
+  double lift_m = 0;
   double extent_m() const { return max_d - min_d; }
 };
 PillarCore pillar_core(const Box& box, double pillar_width_m);

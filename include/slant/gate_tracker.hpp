@@ -24,7 +24,8 @@ struct GateTrackerConfig {
   double tolerance = 0.10;
   double pillar_width_m = 0.1;       // expected pillar section: the scanner sees the near face
   double max_footprint_m = 0.35;     // a pillar's core is thin
-  double max_base_m = 0.6;           // its lowest hit is this close to the ground
+  double max_base_m = 0.6;           // its lowest hit stood this close to its own scan's ground (the
+                                     // plane of a later scan, fitted far ahead, can be off there by metres)
   double min_core_extent_m = 0.10;   // its core has grown at least this tall
   double min_core_lift_m = 0.2;      // and a core hit stood this high above its own scan's ground:
                                      // twice the ground split's lift, more than rough ground reaches
@@ -77,7 +78,7 @@ class GateTracker {
     Eigen::Vector2d center_ne;
     double top_d, bottom_d;
     double footprint_m;
-    double lift_m;         // the most a core hit stood above its own scan's ground
+    double base_lift_m, lift_m;  // the least and the most a core hit stood above its own scan's ground
     int hits, core_scans;
     std::int64_t last_scan;
   };
@@ -99,7 +100,7 @@ class GateTracker {
   static std::size_t grid_index(std::int32_t x, std::int32_t y);
   void grid_insert(int k, double join_m);
   void grid_move(int k, double join_m);
-  int gather_pillars(const BoxMerger& boxes, const GroundPlane& ground, std::int64_t scan);
+  int gather_pillars(const BoxMerger& boxes, std::int64_t scan);
 
   GateTrackerConfig config_;
   std::array<Pillar, kMaxPillars> pillars_{};
