@@ -313,6 +313,8 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.integer("min_core_scans", g.min_core_scans, 1, 1 << 20);
     s.integer("max_scans_unseen", g.max_scans_unseen, 0, 1 << 20);
     s.number("max_facing_deg", g.max_facing_deg, 0.0, 90.0);
+    s.integer("max_scans_lost", g.max_scans_lost, 0, 1 << 20);
+    s.number("hold_near_m", g.hold_near_m, 0.0, 1000.0);
     s.number("max_path_offset_m", g.max_path_offset_m, 0.0, 1000.0);
     s.integer("confirm_scans", g.confirm_scans, 1, 10000);
     s.number("match_m", g.match_m, 0.01, 100.0);
@@ -500,6 +502,8 @@ std::string to_toml(const Config& c) {
     << "min_core_scans = " << p.gate_tracker.min_core_scans << "\n"
     << "max_scans_unseen = " << p.gate_tracker.max_scans_unseen << "\n"
     << "max_facing_deg = " << p.gate_tracker.max_facing_deg << "\n"
+    << "max_scans_lost = " << p.gate_tracker.max_scans_lost << "\n"
+    << "hold_near_m = " << p.gate_tracker.hold_near_m << "\n"
     << "max_path_offset_m = " << p.gate_tracker.max_path_offset_m << "\n"
     << "confirm_scans = " << p.gate_tracker.confirm_scans << "\n"
     << "match_m = " << p.gate_tracker.match_m << "\n"

@@ -45,7 +45,7 @@ void GateTracker::grid_insert(int k, double join_m) {
     grid_heads_[c] = -1;
   }
   grid_next_[ks] = grid_heads_[c];
-  grid_heads_[c] = static_cast<std::int16_t>(k);
+  grid_heads_[c] = k;
 }
 
 void GateTracker::grid_move(int k, double join_m) {
@@ -57,7 +57,7 @@ void GateTracker::grid_move(int k, double join_m) {
     return;
   }
   const std::size_t c = grid_index(grid_x_[ks], grid_y_[ks]);
-  for (std::int16_t* link = &grid_heads_[c]; *link >= 0; link = &grid_next_[static_cast<std::size_t>(*link)]) {
+  for (std::int32_t* link = &grid_heads_[c]; *link >= 0; link = &grid_next_[static_cast<std::size_t>(*link)]) {
     if (*link == k) {
       *link = grid_next_[ks];
       break;
@@ -74,7 +74,14 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, std::int64_t scan) {
   }
   grid_full_ = false;
   const double join_m = 2.0 * config_.pillar_width_m + 0.1;
-  if (cores_.size() < static_cast<std::size_t>(boxes.capacity())) cores_.resize(static_cast<std::size_t>(boxes.capacity()));
+  const auto slots = static_cast<std::size_t>(boxes.capacity());
+  if (cores_.size() < slots) {
+    cores_.resize(slots);
+    pillars_.resize(slots);
+    grid_next_.resize(slots);
+    grid_x_.resize(slots);
+    grid_y_.resize(slots);
+  }
   for (int i = 0; i < boxes.size(); ++i) {
     const Box& b = boxes[i];
     if (b.hits < 2) continue;
@@ -124,7 +131,6 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, std::int64_t scan) {
     }
     Pillar* p = first >= 0 ? &pillars_[static_cast<std::size_t>(first)] : nullptr;
     if (p == nullptr) {
-      if (n == kMaxPillars) continue;
       p = &pillars_[static_cast<std::size_t>(n)];
       *p = Pillar{b.id, core.center_ne, core.min_d, core.max_d, core.footprint_m, core.base_lift_m, core.lift_m, core.hits, core.scans,
                   b.last_scan};
@@ -216,18 +222,43 @@ const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane
   }
 
   const bool tracking = gate_.state == GateState::kTentative || gate_.state == GateState::kConfirmed;
-  if (best.state == GateState::kNone) {
-    // Nothing this scan: a confirmed gate is kept (its pillars may be out of
-    // view when close); a tentative one is dropped.
-    if (gate_.state == GateState::kTentative) gate_ = TrackedGate{};
-  } else if (tracking && (best.center_ned - gate_.center_ned).head<2>().norm() < config_.match_m) {
+  const bool matched =
+      tracking && best.state != GateState::kNone && (best.center_ned - gate_.center_ned).head<2>().norm() < config_.match_m;
+  if (matched) {
     const GateState state = gate_.state;
     const int held = gate_.scans_held + 1;
     gate_ = best;
     gate_.scans_held = held;
     gate_.state = (state == GateState::kConfirmed || held >= config_.confirm_scans) ? GateState::kConfirmed
                                                                                      : GateState::kTentative;
-  } else if (gate_.state != GateState::kConfirmed) {
+    scans_unseen_ = 0;
+  } else if (gate_.state == GateState::kConfirmed) {
+    // A confirmed gate no pair matched is kept while a pillar of it is still
+    // seen (the nose turned it off the path), while it is out of view (close
+    // by, behind the nose) or missed for a moment. Pillars still well ahead,
+    // where the sweep looks, that stay unseen were never a gate's (short
+    // posts the scan line has climbed over, a phantom).
+    const Eigen::Vector2d to_center = gate_.center_ned.head<2>() - here;
+    const bool looked_at = to_center.dot(approach) > cos_facing * to_center.norm();
+    bool pillar_seen = false;
+    for (int i = 0; i < n && !pillar_seen; ++i) {
+      const Eigen::Vector2d& c = pillars_[static_cast<std::size_t>(i)].center_ne;
+      pillar_seen = (c - gate_.left_ned.head<2>()).norm() < config_.match_m ||
+                    (c - gate_.right_ned.head<2>()).norm() < config_.match_m;
+    }
+    if (pillar_seen) {
+      scans_unseen_ = 0;
+    } else if (looked_at) {
+      ++scans_unseen_;
+    }
+    if (scans_unseen_ > config_.max_scans_lost && gate_.normal_ne.dot(to_center) > config_.hold_near_m) {
+      gate_ = TrackedGate{};
+      last_reported_ = last_passed_;  // what it reported was not a gate
+      scans_unseen_ = 0;
+    }
+  } else if (best.state == GateState::kNone) {
+    if (gate_.state == GateState::kTentative) gate_ = TrackedGate{};  // not seen again: dropped
+  } else {
     gate_ = best;  // a new tentative gate
     gate_.scans_held = 1;
     if (config_.confirm_scans <= 1) gate_.state = GateState::kConfirmed;
@@ -250,6 +281,7 @@ const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane
       passed_at_ns_ = t_ns;
       have_passed_ = true;
       passed_center_ = gate_.center_ned;
+      last_passed_ = gate_;
     }
   }
   if (gate_.reported()) last_reported_ = gate_;

@@ -171,6 +171,76 @@ TEST_CASE("a pillar stands on the ground it was seen on, whatever a later scan's
   CHECK(confirmed);
 }
 
+TEST_CASE("a gate approached 40 deg off its axis is a gate, 50 deg off is not") {
+  const auto reported_at = [](double off_axis_deg) {
+    const double a = off_axis_deg * 3.14159265358979 / 180.0;
+    const double n = 3.0 * std::sin(a), e = 3.0 * std::cos(a);  // the pillar line turned by off_axis_deg
+    return scans_with_gate([n, e](BoxMerger& m, double h, double) {
+      hit_pillar(m, -n, -e, h);
+      hit_pillar(m, n, e, h);
+    });
+  };
+  CHECK(reported_at(40.0) > 20);
+  CHECK(reported_at(50.0) == 0);
+}
+
+TEST_CASE("two short posts 6 m apart are dropped once the scan line has climbed over them") {
+  Scene s;
+  int reported = 0;
+  double dropped_at = 0.0;  // distance ahead of the posts when it was taken back
+  for (int k = 0; k < 100; ++k) {
+    const double n = -16.0 + 0.125 * k;
+    const TrackedGate& g = s.step(n, [](BoxMerger& m, double aircraft_n, std::int64_t) {
+      double h = 0.0;
+      if (scan_line_height(aircraft_n, h) && h < 0.8) {  // 0.8 m posts: hit until the line passes their tops
+        hit_pillar(m, 0.0, -3.0, h);
+        hit_pillar(m, 0.0, 3.0, h);
+      }
+    });
+    if (g.reported()) ++reported;
+    if (reported > 0 && !g.reported() && dropped_at == 0.0) dropped_at = -n;
+  }
+  CHECK(reported > 0);    // while the line climbed them they looked like pillars
+  // Hit until 11 m ahead, then unseen for 4 + 40 scans (5.5 m): dropped
+  // about 5.5 m ahead, where holding it would have reported it to the end.
+  CHECK(reported < 70);
+  CHECK(dropped_at == Approx(5.5).margin(0.5));
+  CHECK(s.tracker.gate().state == GateState::kNone);
+  CHECK_FALSE(s.tracker.last_reported().reported());
+}
+
+TEST_CASE("a confirmed gate is held while its pillars are out of view close by") {
+  Scene s;
+  bool passed = false;
+  for (int k = 0; k < 200 && !passed; ++k) {
+    const double n = -16.0 + 0.125 * k;
+    // The pillars are lost 2.5 m before the gate (the rays that reach them
+    // leave the sweep, or rain hides them): the gate is kept and passed.
+    passed = s.step(n, [](BoxMerger& m, double aircraft_n, std::int64_t scan) {
+      if (aircraft_n < -2.5) gate_pillars(m, aircraft_n, scan);
+    }).state == GateState::kPassed;
+  }
+  CHECK(passed);
+}
+
+TEST_CASE("a gate is found among hundreds of bumps of rough ground seen before it") {
+  Scene s;
+  bool confirmed = false;
+  for (int k = 0; k < 120 && !confirmed; ++k) {
+    confirmed = s.step(-16.0 + 0.125 * k, [](BoxMerger& m, double aircraft_n, std::int64_t scan) {
+      if (scan <= 3) {  // 400 bumps, each its own box of two hits, a metre apart
+        for (int i = 0; i < 400; ++i) {
+          const Eigen::Vector3d bump(-9.5 + (i / 20), -9.5 + (i % 20), -0.12);
+          m.add_point(bump, Eigen::Vector2d(1, 0), 0.12);
+          m.add_point(bump + Eigen::Vector3d(0.02, 0.0, 0.0), Eigen::Vector2d(1, 0), 0.12);
+        }
+      }
+      gate_pillars(m, aircraft_n, scan);
+    }).state == GateState::kConfirmed;
+  }
+  CHECK(confirmed);
+}
+
 TEST_CASE("a pillar line that does not face the approach is not a gate") {
   const int reported = scans_with_gate([](BoxMerger& m, double h, double) {
     hit_pillar(m, 0.0, 0.5, h);  // two pillars one behind the other along the path

@@ -32,10 +32,13 @@ struct GateTrackerConfig {
   int min_core_hits = 4;
   int min_core_scans = 3;            // distinct scans on the core column
   int max_scans_unseen = 4;          // a pillar ahead is hit scan after scan: not hit for longer, not one
-  double max_facing_deg = 35.0;      // pillar line normal vs approach direction
+  double max_facing_deg = 45.0;      // pillar line normal vs approach direction (a 6 m gate 45 deg
+                                     // off its axis still opens 4.2 m; at the limit velocity noise decides)
   double max_path_offset_m = 2.0;    // gate centre from the flight path, sideways
   int confirm_scans = 2;             // consecutive scans a candidate must hold
   double match_m = 0.5;              // same gate when its centre moved less than this
+  int max_scans_lost = 40;           // a confirmed gate looked at this long with neither pillar seen is dropped ...
+  double hold_near_m = 3.0;          // ... unless it is this close ahead: then its pillars may be out of view
   double passage_height_m = 3.0;     // waypoint height above the ground at the gate
   double passed_hold_s = 2.0;        // report "passed" this long, then look for the next gate
 };
@@ -67,7 +70,8 @@ class GateTracker {
   const TrackedGate& update(const BoxMerger& boxes, const GroundPlane& ground, const Eigen::Vector3d& aircraft_ned,
                             const Eigen::Vector2d& approach_ne, std::int64_t scan, std::int64_t t_ns);
   const TrackedGate& gate() const { return gate_; }
-  // The last gate reported (confirmed or passed), kept after the search moved on.
+  // The last gate reported (confirmed or passed), kept after the search moved
+  // on; a confirmed gate dropped as never a gate's is taken back.
   const TrackedGate& last_reported() const { return last_reported_; }
 
  private:
@@ -82,7 +86,6 @@ class GateTracker {
     int hits, core_scans;
     std::int64_t last_scan;
   };
-  static constexpr int kMaxPillars = 128;
   // The pillar core of the box in each slot, recomputed only when the box
   // changed (Box::revision): most boxes are not touched by a scan.
   struct CachedCore {
@@ -103,18 +106,21 @@ class GateTracker {
   int gather_pillars(const BoxMerger& boxes, std::int64_t scan);
 
   GateTrackerConfig config_;
-  std::array<Pillar, kMaxPillars> pillars_{};
-  std::vector<CachedCore> cores_;  // per box slot; sized at the first scan
-  std::array<std::int16_t, kGridSide * kGridSide> grid_heads_{};    // first stack of each list
+  // Per box slot, sized at the first scan: rough ground makes hundreds of
+  // boxes, and a pillar's box must find a place whatever their order.
+  std::vector<Pillar> pillars_;
+  std::vector<CachedCore> cores_;
+  std::array<std::int32_t, kGridSide * kGridSide> grid_heads_{};    // first stack of each list
   std::array<std::uint32_t, kGridSide * kGridSide> grid_stamps_{};  // == grid_stamp_: list in use this scan
-  std::array<std::int16_t, kMaxPillars> grid_next_{};
-  std::array<std::int32_t, kMaxPillars> grid_x_{}, grid_y_{};
+  std::vector<std::int32_t> grid_next_, grid_x_, grid_y_;  // per stack
   std::uint32_t grid_stamp_ = 0;
   bool grid_full_ = false;  // a spot no cell holds: the stacks are searched one by one
   TrackedGate gate_;
   TrackedGate last_reported_;
+  TrackedGate last_passed_;
   std::int64_t passed_at_ns_ = 0;
   bool have_passed_ = false;
+  int scans_unseen_ = 0;  // scans looking at the confirmed gate that saw neither of its pillars
   Eigen::Vector3d passed_center_ = Eigen::Vector3d::Zero();
 };
 
