@@ -78,7 +78,7 @@ const FilteredHeight& HeightFilter::update(std::int64_t t_ns, double vz_ned_mps,
     const double innovation = z_m - h_;
     const double s = p_ + other_var + r + (alpha - 1.0) * (alpha - 1.0) * cm2;
     const double gate = std::max(config_.gate_min_m, config_.gate_sigmas * std::sqrt(std::max(s, 0.0)));
-    if (std::abs(innovation) > gate) {
+    if (gating_ && std::abs(innovation) > gate) {
       out_.glitch = true;
       disagreement = innovation;
       if (++glitches_ >= config_.glitch_reset_count) {  // the ground really moved: follow it

@@ -374,6 +374,7 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     last_height_source_ = source;
     last_height_ne_ = r.pose.p_ned.head<2>();
   }
+  height_filter_.gate_measurements(source == HeightSource::kMirror || scan_noise_.learnt());
   const FilteredHeight& f =
       height_filter_.update(r.t_ns, r.pose.v_ned.z(), ground_rate, has, z, sigma, common, correlation);
   if (f.valid) {

@@ -113,6 +113,25 @@ TEST_CASE("a glitch is ignored, a real step is followed after a few scans") {
   CHECK(s.height_m == Approx(2.0).margin(1e-9));
 }
 
+TEST_CASE("with gating off the filter averages what a too small prior noise would gate out") {
+  // Heavy attitude noise: scans +-1.5 m about the truth, the white error still
+  // the 0.15 m prior. Gated, the first scan's error shuts out the next ones
+  // until the glitch count resets the filter; ungated, they are averaged.
+  const double scans[] = {4.5, 1.5, 3.0, 3.0, 1.5, 4.5, 3.0, 3.0};
+  HeightFilter gated, ungated;
+  ungated.gate_measurements(false);
+  FilteredHeight g, u;
+  std::int64_t t = 0;
+  for (const double z : scans) {
+    g = gated.update(t, 0.0, 0.0, true, z, 0.15);
+    u = ungated.update(t, 0.0, 0.0, true, z, 0.15);
+    t += 25'000'000;
+  }
+  CHECK(g.height_m == Approx(4.5).margin(0.01));  // every later scan gated out
+  CHECK(u.height_m == Approx(3.0).margin(0.05));  // the mean of all eight
+  CHECK_FALSE(u.glitch);
+}
+
 TEST_CASE("after a gap without measurements the filter starts again") {
   HeightFilter f;
   f.update(0, 0.0, 0.0, true, 3.0, 0.05);
@@ -157,6 +176,11 @@ TEST_CASE("a gated-out measurement puts the estimate in doubt by half its disagr
 TEST_CASE("noise estimate: the white error of a stream, robust to a step") {
   NoiseEstimate n(0.15);
   CHECK(n.variance() == Approx(0.0225));
+  for (int i = 0; i < NoiseEstimate::kLag + NoiseEstimate::kLearnt - 1; ++i) n.add(0.0);
+  CHECK_FALSE(n.learnt());  // kLearnt - 1 differences: still mostly the prior
+  n.add(0.0);
+  CHECK(n.learnt());
+  n.reset();
   // Alternating +-0.1 m every four samples apart is a difference of 0.2 m: variance 0.02.
   for (int i = 0; i < 400; ++i) n.add(((i / 4) % 2 == 0) ? 0.1 : -0.1);
   CHECK(std::sqrt(n.variance()) == Approx(std::sqrt(0.02)).epsilon(0.02));

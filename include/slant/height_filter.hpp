@@ -44,6 +44,10 @@ class NoiseEstimate {
   // Variance of one measurement; the prior until kLag + 1 measurements came in.
   // The memory is sample-weighted at first, then exponential.
   double variance() const { return samples_ > 0 ? var_ : prior_var_; }
+  // Enough differences averaged for the variance to gate by (its relative
+  // error about sqrt(2 / kLearnt)); before that it is mostly the prior.
+  static constexpr int kLearnt = 8;
+  bool learnt() const { return samples_ >= kLearnt; }
   void reset() { head_ = filled_ = samples_ = 0; var_ = prior_var_; }
 
  private:
@@ -77,6 +81,11 @@ class HeightFilter {
   // saying so (the aircraft left the ground it has seen): a common error
   // the estimate carries from now on.
   void widen(double sigma_m) { other_var_ += sigma_m * sigma_m; }
+  // Whether a measurement far outside the prediction is gated out (the
+  // default). Off while the measurements' white error is still being learnt:
+  // a gate needs to know the noise it gates, and with a prior too small for
+  // the aircraft's noise the first scan's error would shut out the next.
+  void gate_measurements(bool on) { gating_ = on; }
   const FilteredHeight& last() const { return out_; }
   void reset() { started_ = false; out_ = {}; }
 
@@ -91,6 +100,7 @@ class HeightFilter {
   std::int64_t t_ns_ = 0;
   std::int64_t last_measurement_ns_ = 0;
   int glitches_ = 0;
+  bool gating_ = true;
   FilteredHeight out_;
 };
 
