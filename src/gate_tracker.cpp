@@ -163,8 +163,7 @@ int GateTracker::gather_pillars(const BoxMerger& boxes, std::int64_t scan) {
   return kept;
 }
 
-const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane& ground,
-                                       const Eigen::Vector3d& aircraft_ned, const Eigen::Vector2d& approach_in,
+const TrackedGate& GateTracker::update(const BoxMerger& boxes, const Eigen::Vector3d& aircraft_ned, const Eigen::Vector2d& approach_in,
                                        std::int64_t scan, std::int64_t t_ns) {
   Eigen::Vector2d approach = approach_in.norm() > 1e-6 ? approach_in.normalized() : Eigen::Vector2d::UnitX();
   const Eigen::Vector2d here = aircraft_ned.head<2>();
@@ -215,6 +214,10 @@ const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane
       best.left_ned = Eigen::Vector3d(l.center_ne.x(), l.center_ne.y(), l.bottom_d);
       best.right_ned = Eigen::Vector3d(r.center_ne.x(), r.center_ne.y(), r.bottom_d);
       best.center_ned = 0.5 * (best.left_ned + best.right_ned);
+      // The ground under each pillar as the scan that hit its base saw it
+      // (the base stood base_lift above that scan's ground): a later scan's
+      // plane, fitted to its line far off, can be off there by metres.
+      best.ground_d = 0.5 * (l.bottom_d + l.base_lift_m + r.bottom_d + r.base_lift_m);
       best.normal_ne = normal;
       best.width_m = width;
       best.confidence = confidence;
@@ -268,12 +271,7 @@ const TrackedGate& GateTracker::update(const BoxMerger& boxes, const GroundPlane
   if (gate_.state != GateState::kNone) {
     // The fly-through point: the centre, passage_height above the ground there.
     gate_.waypoint_ned = gate_.center_ned;
-    if (ground.valid && std::abs(ground.up_ned.z()) > 0.5) {
-      const Eigen::Vector3d& p0 = ground.point_ned;
-      const Eigen::Vector3d& up = ground.up_ned;
-      gate_.waypoint_ned.z() = p0.z() - (up.x() * (gate_.center_ned.x() - p0.x()) + up.y() * (gate_.center_ned.y() - p0.y())) / up.z();
-    }
-    gate_.waypoint_ned.z() -= config_.passage_height_m;
+    gate_.waypoint_ned.z() = gate_.ground_d - config_.passage_height_m;
     gate_.approach_yaw_rad = std::atan2(gate_.normal_ne.y(), gate_.normal_ne.x());
     // Crossed the pillar line: passed.
     if (gate_.state == GateState::kConfirmed && gate_.normal_ne.dot(here - gate_.center_ned.head<2>()) > 0.0) {

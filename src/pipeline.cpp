@@ -199,7 +199,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
     approach = r_mid.col(0).head<2>();
   }
   r.gate = gate_.score(boxes_, approach);
-  r.tracked = tracker_.update(boxes_, r.plane, r.pose.p_ned, approach, r.scan_index, r.t_ns);
+  r.tracked = tracker_.update(boxes_, r.pose.p_ned, approach, r.scan_index, r.t_ns);
   finish_height(r, too_steep ? HeightStatus::kTooSteep : HeightStatus::kValid);
   return r;
 }

@@ -49,7 +49,8 @@ foreach(case hover_a_minute_where_the_ground_below_was_never_seen takeoff_a_heig
   set_tests_properties(height_flights:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)
 endforeach()
 # The gate tracker on flights with traps (tests/test_gate_flights.py).
-foreach(case rough_ground_makes_no_gate fence_posts_are_dropped_and_the_gate_is_found_in_time)
+foreach(case rough_ground_makes_no_gate fence_posts_are_dropped_and_the_gate_is_found_in_time
+        waypoint_stands_passage_height_above_the_ground_under_heavy_noise)
   add_test(NAME gate_flights:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_gate_flights.py
            GateFlights.test_${case})
   set_tests_properties(gate_flights:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)

@@ -3,11 +3,14 @@
 gate's pillars for a while must not hide or replace the real gate.
 
 Run by ctest with the project venv's Python; SLANT_BINARY_DIR names the build."""
+import json
 import math
+import os
+import subprocess
 import tempfile
 import unittest
 
-from test_height_flights import fly
+from test_height_flights import BIN, SOURCE, fly
 
 
 def gate_scans(rows, centre_ne=(0.0, 0.0), width_m=6.0):
@@ -50,6 +53,26 @@ class GateFlights(unittest.TestCase):
         self.assertLess(wrong, 100)
         self.assertIsNotNone(first)
         self.assertGreater(first, 12.0)  # as early as without them (imav2010: 12.8 m)
+
+    def test_waypoint_stands_passage_height_above_the_ground_under_heavy_noise(self):
+        # 2 deg of attitude noise: a scan's plane, fitted to its line 14 m
+        # ahead, is off by metres at the gate once the line is past it; the
+        # ground under the pillars, as the scans that hit their bases saw it,
+        # is not. The field is flat and level at down 0: the waypoint at -3 m.
+        slog, stream = (os.path.join(self.work.name, "hn" + ext) for ext in (".slog", ".jsonl"))
+        for args in ([os.path.join(BIN, "slant-sim"), os.path.join(SOURCE, "scenarios", "heavy-noise.toml"),
+                      "--out", slog],
+                     [os.path.join(BIN, "slant-replay"), slog, "--stream", stream]):
+            proc = subprocess.run(args, capture_output=True, text=True, timeout=300)
+            self.assertEqual(proc.returncode, 0, proc.stderr)
+        downs = []
+        with open(stream) as f:
+            for line in f:
+                gate = json.loads(line).get("gate") or {}
+                if gate.get("found"):
+                    downs.append(gate["waypoint_ned"][2])
+        self.assertGreater(len(downs), 100)
+        self.assertLess(max(abs(d + 3.0) for d in downs), 0.4)
 
 
 if __name__ == "__main__":

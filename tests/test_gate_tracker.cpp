@@ -8,25 +8,16 @@
 using namespace slant;
 
 namespace {
-GroundPlane flat_ground() {
-  GroundPlane g;
-  g.valid = true;
-  g.point_ned = Eigen::Vector3d::Zero();
-  g.up_ned = Eigen::Vector3d(0, 0, -1);
-  return g;
-}
-
 // One scan's hits on a pillar at (n, e) whose scan line has climbed to
-// `height` above the (flat, level) ground.
-void hit_pillar(BoxMerger& m, double n, double e, double height) {
-  m.add_point(Eigen::Vector3d(n - 0.05, e - 0.02, -height), Eigen::Vector2d(1, 0), height);
-  m.add_point(Eigen::Vector3d(n - 0.05, e + 0.02, -height), Eigen::Vector2d(1, 0), height);
+// `height` above the ground, which lies at down coordinate ground_d there.
+void hit_pillar(BoxMerger& m, double n, double e, double height, double ground_d = 0.0) {
+  m.add_point(Eigen::Vector3d(n - 0.05, e - 0.02, ground_d - height), Eigen::Vector2d(1, 0), height);
+  m.add_point(Eigen::Vector3d(n - 0.05, e + 0.02, ground_d - height), Eigen::Vector2d(1, 0), height);
 }
 
 struct Scene {
   BoxMerger boxes;
   GateTracker tracker;
-  GroundPlane ground = flat_ground();
   std::int64_t scan = 0;
   // Flies north at 5 m/s from n0; pillars get hit once the scan line (14 m ahead) reaches them.
   template <typename Extra>
@@ -35,7 +26,7 @@ struct Scene {
     boxes.begin_scan(scan);
     extra(boxes, aircraft_n, scan);
     boxes.end_scan(Eigen::Vector3d(aircraft_n, 0, -3));
-    return tracker.update(boxes, ground, Eigen::Vector3d(aircraft_n, 0, -3), Eigen::Vector2d(1, 0), scan,
+    return tracker.update(boxes, Eigen::Vector3d(aircraft_n, 0, -3), Eigen::Vector2d(1, 0), scan,
                           scan * 25'000'000);
   }
 };
@@ -160,15 +151,24 @@ TEST_CASE("rough ground that attitude noise stacks into tall columns is not a ga
   CHECK(reported > 20);
 }
 
-TEST_CASE("a pillar stands on the ground it was seen on, whatever a later scan's plane says there") {
+TEST_CASE("the waypoint stands passage_height above the ground under the pillars") {
+  // A field falling 0.4 m across the gate: the ground lies at down 0.2 under
+  // the left pillar and 0.6 under the right one.
   Scene s;
-  // Heavy attitude noise tilts the plane of the scan line 14 m ahead: at the
-  // gate, metres behind that line, it lies 2 m off the ground.
-  s.ground.up_ned = Eigen::Vector3d(-0.2, 0.0, -1.0).normalized();
-  s.ground.point_ned = Eigen::Vector3d(14.0, 0.0, 0.0);
-  bool confirmed = false;
-  for (int k = 0; k < 120 && !confirmed; ++k) confirmed = s.step(-16.0 + 0.125 * k, gate_pillars).state == GateState::kConfirmed;
-  CHECK(confirmed);
+  const TrackedGate* g = nullptr;
+  for (int k = 0; k < 120; ++k) {
+    g = &s.step(-16.0 + 0.125 * k, [](BoxMerger& m, double aircraft_n, std::int64_t) {
+      double h = 0.0;
+      if (scan_line_height(aircraft_n, h)) {
+        hit_pillar(m, 0.0, -3.0, h, 0.2);
+        hit_pillar(m, 0.0, 3.0, h, 0.6);
+      }
+    });
+    if (g->state == GateState::kConfirmed) break;
+  }
+  REQUIRE(g->state == GateState::kConfirmed);
+  CHECK(g->ground_d == Approx(0.4).margin(0.01));
+  CHECK(g->waypoint_ned.z() == Approx(0.4 - 3.0).margin(0.01));
 }
 
 TEST_CASE("a gate approached 40 deg off its axis is a gate, 50 deg off is not") {

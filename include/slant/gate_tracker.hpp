@@ -15,7 +15,6 @@
 #include <Eigen/Core>
 
 #include "slant/boxes.hpp"
-#include "slant/ground.hpp"
 
 namespace slant {
 
@@ -56,6 +55,7 @@ struct TrackedGate {
   double width_m = 0.0;
   int confidence = 0;  // core hits of both pillars
   int scans_held = 0;
+  double ground_d = 0.0;  // the ground at the centre (NED down), from under the pillars
   Eigen::Vector3d waypoint_ned = Eigen::Vector3d::Zero();  // fly-through point
   double approach_yaw_rad = 0.0;
   int candidates = 0;  // pairs that passed every test this scan
@@ -67,7 +67,7 @@ class GateTracker {
   explicit GateTracker(const GateTrackerConfig& config = {}) : config_(config) {}
 
   // Once per scan, after the boxes were updated.
-  const TrackedGate& update(const BoxMerger& boxes, const GroundPlane& ground, const Eigen::Vector3d& aircraft_ned,
+  const TrackedGate& update(const BoxMerger& boxes, const Eigen::Vector3d& aircraft_ned,
                             const Eigen::Vector2d& approach_ne, std::int64_t scan, std::int64_t t_ns);
   const TrackedGate& gate() const { return gate_; }
   // The last gate reported (confirmed or passed), kept after the search moved
