@@ -177,13 +177,12 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   if (r.plane.valid) {
     for (int i = 0; i < r.n_points; ++i) {
       ClassifiedPoint& cp = r.points[static_cast<std::size_t>(i)];
-      const double lift = r.plane.height_above(cp.p_ned);
-      if (lift > r.plane.lift_m) {
+      if (r.plane.is_obstacle(cp.p_ned)) {
         cp.cls = PointClass::kObstacle;
         ++r.obstacle_points;
         const Eigen::Vector2d view = (cp.p_ned - r.pose.p_ned).head<2>();
         boxes_.add_point(cp.p_ned, view.norm() > 1e-6 ? Eigen::Vector2d(view.normalized()) : Eigen::Vector2d::Zero(),
-                         lift);
+                         r.plane.height_above(cp.p_ned));
       } else {
         cp.cls = PointClass::kGround;
         // Every second ground return is plenty for 0.5 m cells (a scan has hundreds).

@@ -53,8 +53,9 @@ void gate_pillars(BoxMerger& m, double aircraft_n, std::int64_t) {
 // added by hits(boxes, scan line height, aircraft north); returns how many
 // scans reported a gate.
 template <typename Hits>
-int scans_with_gate(Hits hits) {
+int scans_with_gate(Hits hits, const GateTrackerConfig& config = {}) {
   Scene s;
+  s.tracker = GateTracker(config);
   int reported = 0;
   for (int k = 0; k < 120; ++k) {
     const double n = -16.0 + 0.125 * k;
@@ -138,17 +139,7 @@ TEST_CASE("rough ground that attitude noise stacks into tall columns is not a ga
   // hit stood clearly above its own scan's ground.
   GateTrackerConfig lenient;
   lenient.min_core_lift_m = 0.0;
-  Scene s;
-  s.tracker = GateTracker(lenient);
-  int reported = 0;
-  for (int k = 0; k < 120; ++k) {
-    const TrackedGate& g = s.step(-16.0 + 0.125 * k, [](BoxMerger& m, double aircraft_n, std::int64_t) {
-      double h = 0.0;
-      if (scan_line_height(aircraft_n, h)) noisy_bumps(m, h, aircraft_n);
-    });
-    if (g.reported()) ++reported;
-  }
-  CHECK(reported > 20);
+  CHECK(scans_with_gate(noisy_bumps, lenient) > 20);
 }
 
 TEST_CASE("the waypoint stands passage_height above the ground under the pillars") {
