@@ -136,6 +136,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   track_sum_ne_.setZero();
   track_sum_d_ = 0.0;
   track_points_ = 0;
+  track_sum_y_ = track_sum_yy_ = track_sum_yd_ = track_sum_dd_ = 0.0;
   ground_.begin_scan();
   for (int i = 0; i < scan.count; ++i) {
     const int step = scan.step_of(i);
@@ -207,11 +208,15 @@ void Pipeline::add_terrain_point(const Eigen::Vector3d& p, std::int64_t scan) {
   terrain_.add_ground_point(p, scan);
   const Eigen::Vector2d rel = p.head<2>() - track_origin_ne_;
   const double along = rel.dot(track_heading_);
-  const double aside = std::abs(rel.x() * track_heading_.y() - rel.y() * track_heading_.x());
-  if (along > 0.0 && aside <= config_.terrain.query_radius_m) {
+  const double aside = rel.x() * track_heading_.y() - rel.y() * track_heading_.x();
+  if (along > 0.0 && std::abs(aside) <= config_.terrain.query_radius_m) {
     track_sum_ne_ += p.head<2>();
     track_sum_d_ += p.z();
     ++track_points_;
+    track_sum_y_ += aside;
+    track_sum_yy_ += aside * aside;
+    track_sum_yd_ += aside * p.z();
+    track_sum_dd_ += p.z() * p.z();
   }
 }
 
@@ -284,6 +289,21 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     scan_noise_.add(line_d);
     lines_.add(seen_ne, placed_ne, line_d);
   }
+  if (on_track) {
+    const double n = track_points_;
+    const double s_yy = track_sum_yy_ - track_sum_y_ * track_sum_y_ / n;
+    const double s_yd = track_sum_yd_ - track_sum_y_ * track_sum_d_ / n;
+    const double s_dd = track_sum_dd_ - track_sum_d_ * track_sum_d_ / n;
+    if (s_yy > 0.0) {
+      // A stray return in the band (a post's foot, a mixed pixel) counts as
+      // no more than a 0.3 m scatter.
+      constexpr double kMaxLineVar_m2 = 0.09;
+      const double scatter = std::clamp((s_dd - s_yd * s_yd / s_yy) / (n - 2.0), 0.0, kMaxLineVar_m2);
+      constexpr int kDepartureMemory = 80;
+      departure_lines_ = std::min(departure_lines_ + 1, kDepartureMemory);
+      ground_departure_var_ += (scatter - ground_departure_var_) / departure_lines_;
+    }
+  }
   // The ground below, from the model; else this scan's median, carried to below.
   const double line_sigma = std::sqrt(scan_noise_.variance());
   const TerrainQuery below = terrain_.ground_below(r.pose.p_ned.x(), r.pose.p_ned.y(), line_sigma);
@@ -327,7 +347,8 @@ void Pipeline::finish_height(ScanResult& r, HeightStatus status_override) {
     // line noise), and the ground departs from the plane through them.
     const double line_var = scan_noise_.variance();
     sigma = 0.01;
-    common = std::sqrt(line_var * below.leverage / std::max(1, below.scans) + below.misfit_m * below.misfit_m);
+    common = std::sqrt(line_var * below.leverage / std::max(1, below.scans) +
+                       std::max(below.misfit_m * below.misfit_m, ground_departure_var_));
     // No data right below, only around it: the plane is carried over a shadow
     // (behind a step, into a ditch), where the ground may lie anywhere lower.
     if (below.gap_m > config_.terrain.cell_m) common = std::hypot(common, config_.unseen_ground_sigma_m);

@@ -43,7 +43,8 @@ add_test(NAME layers:include_lines COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURC
 
 # The height on seeded flights: always there, within its sigma (tests/test_height_flights.py).
 foreach(case hover_a_minute_where_the_ground_below_was_never_seen takeoff_a_height_on_the_ground_before_take_off
-        heavy_noise_sigma_follows_the_noise step_the_height_follows_a_platform_and_a_step)
+        heavy_noise_sigma_follows_the_noise rough_ground_sigma_holds_the_bumps
+        step_the_height_follows_a_platform_and_a_step)
   add_test(NAME height_flights:${case} COMMAND ${SLANT_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/test_height_flights.py
            HeightFlights.test_${case})
   set_tests_properties(height_flights:${case} PROPERTIES ENVIRONMENT "SLANT_BINARY_DIR=${PROJECT_BINARY_DIR}" TIMEOUT 300)

@@ -87,6 +87,20 @@ class HeightFlights(unittest.TestCase):
         # 2 deg of attitude noise instead of 0.5 deg: the learnt noise claims more.
         self.assertGreater(median(noisy), 1.8 * median(quiet))
 
+    def test_rough_ground_sigma_holds_the_bumps(self):
+        # 5 cm of bumps with 1.5-4 m wavelengths (scenarios/rough.toml): the
+        # plane through the cells below cannot follow them, and the claimed
+        # sigma over that ground says so, learnt from the lines' own scatter.
+        def over_ground_below(name):
+            return [(abs(float(r["height_m"]) - float(t["hag_m"])), float(r["height_sigma_m"]))
+                    for t, r in self.rows(name) if r["height_valid"] == "1" and r["height_source"] == "terrain"]
+        rough = over_ground_below("rough")
+        self.assertGreater(len(rough), 300)
+        self.assertGreaterEqual(sum(e <= 2 * s for e, s in rough) / len(rough), 0.93)
+        median = lambda errors: sorted(s for _, s in errors)[len(errors) // 2]
+        flat = median(over_ground_below("imav2010"))
+        self.assertGreater(median(rough), (flat ** 2 + 0.04 ** 2) ** 0.5)
+
     def test_step_the_height_follows_a_platform_and_a_step(self):
         rows = self.check_available_and_honest("step", 0.80, 0.85)
         # Over the platform and the low step (the ditch lies mostly in the shadow of its near rim).

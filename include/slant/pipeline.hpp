@@ -158,6 +158,17 @@ class Pipeline {
   Eigen::Vector2d track_sum_ne_ = Eigen::Vector2d::Zero();
   double track_sum_d_ = 0.0;
   int track_points_ = 0;
+  // The same points' sums across the track (y: signed distance from it), for
+  // the line's scatter about a straight line.
+  double track_sum_y_ = 0.0, track_sum_yy_ = 0.0, track_sum_yd_ = 0.0, track_sum_dd_ = 0.0;
+  // How far the ground departs from a plane at the scale of the terrain query
+  // (bumps, furrows, waves of a metre or two), which the plane through the
+  // cells below cannot follow: the scatter of each line's track points about
+  // a straight line across the track, beyond the reach of the line's own
+  // attitude error (an offset and a tilt). Variance, learnt over about the
+  // last two seconds of lines.
+  double ground_departure_var_ = 0.0;
+  int departure_lines_ = 0;
   HeightFilter height_filter_;
   NoiseEstimate scan_noise_;
   // This scan's returns by way of the mirror (the ground right below), depths.
