@@ -341,6 +341,10 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
     s.number("confirm_range_m", f.confirm_range_m, 0.0, 100.0);
     s.number("confirm_range_rel", f.confirm_range_rel, 0.0, 1.0);
     s.integer("history_scans", f.history_scans, 0, ScanFilter::kMaxHistory);
+    s.number("moving_min_range_m", f.moving_min_range_m, 0.0, 100.0);
+    s.integer("moving_history_scans", f.moving_history_scans, 0, ScanFilter::kMaxHistory);
+    s.integer("confirm_drift_steps", f.confirm_drift_steps, 0, 16);
+    s.number("confirm_closing_rel", f.confirm_closing_rel, 0.0, 1.0);
     s.finish();
   }
   if (const toml::table* t = sub_table(root, "recording", name)) {
@@ -522,6 +526,10 @@ std::string to_toml(const Config& c) {
     << "confirm_range_m = " << p.prefilter.confirm_range_m << "\n"
     << "confirm_range_rel = " << p.prefilter.confirm_range_rel << "\n"
     << "history_scans = " << p.prefilter.history_scans << "\n"
+    << "moving_min_range_m = " << p.prefilter.moving_min_range_m << "\n"
+    << "moving_history_scans = " << p.prefilter.moving_history_scans << "\n"
+    << "confirm_drift_steps = " << p.prefilter.confirm_drift_steps << "\n"
+    << "confirm_closing_rel = " << p.prefilter.confirm_closing_rel << "\n"
     << "\n[recording]\n"
     << "path = " << str(c.recording.path) << "\n"
     << "fsync_interval_s = " << c.recording.fsync_interval_s << "\n"

@@ -18,6 +18,9 @@ bool valid(std::uint32_t mm) { return mm >= kMinValidMm; }
 ScanFilter::ScanFilter(const ScanFilterConfig& config) : config_(config) {
   config_.history_scans = std::clamp(config_.history_scans, 0, kMaxHistory);
   config_.confirm_window_steps = std::clamp(config_.confirm_window_steps, 0, 64);
+  config_.moving_history_scans = std::clamp(config_.moving_history_scans, 0, kMaxHistory);
+  config_.confirm_drift_steps = std::clamp(config_.confirm_drift_steps, 0, 16);
+  config_.confirm_closing_rel = std::clamp(config_.confirm_closing_rel, 0.0, 1.0);
   tan_veil_ = std::tan(std::clamp(config_.veil_max_angle_deg, 0.0, 89.0) * kPi / 180.0);
 }
 
@@ -32,10 +35,22 @@ bool ScanFilter::confirmed(int step, std::uint32_t mm) const {
   const std::uint32_t hi_mm = mm + tol_mm;
   const int lo = std::max(0, step - config_.confirm_window_steps);
   const int hi = std::min(kMaxSteps - 1, step + config_.confirm_window_steps);
-  for (int h = 0; h < history_filled_; ++h) {
-    const std::uint32_t* past = history_[static_cast<std::size_t>(h)].data();
+  const auto slot_of = [&](int age) { return static_cast<std::size_t>((history_next_ - age + kMaxHistory) % kMaxHistory); };
+  for (int age = 1; age <= std::min(history_filled_, config_.history_scans); ++age) {
+    const std::uint32_t* past = history_[slot_of(age)].data();
     for (int s = lo; s <= hi; ++s)
       if (past[s] >= lo_mm && past[s] <= hi_mm) return true;
+  }
+  if (mm < config_.moving_min_range_m * 1000.0) return false;
+  const auto closing_mm = static_cast<std::uint32_t>(config_.confirm_closing_rel * mm);
+  for (int age = 1; age <= std::min(history_filled_, config_.moving_history_scans); ++age) {
+    const std::uint32_t* past = history_[slot_of(age)].data();
+    const bool* stood_out = stood_out_[slot_of(age)].data();
+    const int window = config_.confirm_window_steps + age * config_.confirm_drift_steps;
+    const int wlo = std::max(0, step - window), whi = std::min(kMaxSteps - 1, step + window);
+    const std::uint32_t far_mm = hi_mm + static_cast<std::uint32_t>(age) * closing_mm;
+    for (int s = wlo; s <= whi; ++s)
+      if (stood_out[s] && past[s] >= lo_mm && past[s] <= far_mm) return true;
   }
   return false;
 }
@@ -45,6 +60,7 @@ const Scan& ScanFilter::apply(const Scan& in) {
   const int n = std::clamp(in.count, 0, kMaxSteps);
   std::fill(removal_.begin(), removal_.begin() + n, Removal::kKept);
   if (!config_.enabled) return in;
+  std::fill(stands_out_.begin(), stands_out_.begin() + n, false);
 
   out_.copy_header_from(in);
   std::copy(in.range_mm.begin(), in.range_mm.begin() + n, out_.range_mm.begin());
@@ -78,6 +94,10 @@ const Scan& ScanFilter::apply(const Scan& in) {
     const float far_mm = ri + std::max(min_jump_mm, jump_rel * ri);
     const bool left_far = !valid(left) || static_cast<float>(left) > far_mm;
     const bool right_far = !valid(right) || static_cast<float>(right) > far_mm;
+    // Standing out: nearer than a neighbour's return by the jump, or with
+    // neither neighbour near (ground beside one lost return does not).
+    stands_out_[static_cast<std::size_t>(i)] =
+        (left_far && right_far) || (valid(left) && left_far) || (valid(right) && right_far);
     if (left_far && right_far) {
       if (confirmed(in.step_of(i), mm)) {
         ++stats_.confirmed;
@@ -121,25 +141,32 @@ const Scan& ScanFilter::apply(const Scan& in) {
       if (removal_[static_cast<std::size_t>(i)] != Removal::kKept) out_.intensity[static_cast<std::size_t>(i)] = 0;
 
   // Remember the raw ranges by step for the scans after.
-  if (config_.history_scans > 0) {
+  if (std::max(config_.history_scans, config_.moving_history_scans) > 0) {
     auto& slot = history_[static_cast<std::size_t>(history_next_)];
+    auto& stood_out = stood_out_[static_cast<std::size_t>(history_next_)];
     const int first = in.first_step;
     if (in.cluster <= 1 && first >= 0 && first + n <= kMaxSteps) {
       std::fill(slot.begin(), slot.begin() + first, 0u);
       std::copy(in.range_mm.begin(), in.range_mm.begin() + n, slot.begin() + first);
       std::fill(slot.begin() + first + n, slot.end(), 0u);
+      std::fill(stood_out.begin(), stood_out.begin() + first, false);
+      std::copy(stands_out_.begin(), stands_out_.begin() + n, stood_out.begin() + first);
+      std::fill(stood_out.begin() + first + n, stood_out.end(), false);
       if (stats_.veils > 0)  // a mixed pixel confirms nothing
         for (int i = 0; i < n; ++i)
           if (removal_[static_cast<std::size_t>(i)] == Removal::kVeil) slot[static_cast<std::size_t>(first + i)] = 0u;
     } else {
       std::fill(slot.begin(), slot.end(), 0u);
+      std::fill(stood_out.begin(), stood_out.end(), false);
       for (int i = 0; i < n; ++i) {
         const int step = in.step_of(i);
-        if (step >= 0 && step < kMaxSteps) slot[static_cast<std::size_t>(step)] = in.range_mm[static_cast<std::size_t>(i)];
+        if (step < 0 || step >= kMaxSteps) continue;
+        slot[static_cast<std::size_t>(step)] = in.range_mm[static_cast<std::size_t>(i)];
+        stood_out[static_cast<std::size_t>(step)] = stands_out_[static_cast<std::size_t>(i)];
       }
     }
-    history_next_ = (history_next_ + 1) % config_.history_scans;
-    history_filled_ = std::min(history_filled_ + 1, config_.history_scans);
+    history_next_ = (history_next_ + 1) % kMaxHistory;
+    history_filled_ = std::min(history_filled_ + 1, kMaxHistory);
   }
   return out_;
 }

@@ -180,9 +180,47 @@ TEST_CASE("prefilter: a 1 cm wire at 5 m, hit in one scan of two, is kept once s
   CHECK(kept == 19);  // all but the first sighting
 }
 
+TEST_CASE("prefilter: a bracing wire at 13 m, hit in one scan of five, is kept once seen, dust so spaced is not") {
+  // A 6 mm wire fills a fifth of the beam at 13 m: between its sightings the
+  // aircraft closes 0.6 m and the wire drifts 5 steps across the scan.
+  ScanFilter f;
+  int hits = 0, kept = 0, dust_kept = 0;
+  for (int k = 0; k < 60; ++k) {
+    auto s = scan_of(14000);  // the ground behind
+    const bool seen = k % 5 == 0;
+    const int wire_step = 590 + k, dust_step = 300 + k;
+    if (seen) {
+      s->range_mm[static_cast<std::size_t>(wire_step)] = static_cast<std::uint32_t>(13000 - 125 * k);
+      s->range_mm[static_cast<std::size_t>(dust_step)] = 1500;
+    }
+    f.apply(*s);
+    if (!seen) continue;
+    ++hits;
+    kept += f.removal(wire_step) == Removal::kKept;
+    dust_kept += f.removal(dust_step) == Removal::kKept;
+  }
+  CHECK(hits == 12);
+  CHECK(kept == 11);  // all but the first sighting
+  CHECK(dust_kept == 0);  // within a few metres only the scans just before confirm
+}
+
+TEST_CASE("prefilter: ground, which never stands out, confirms no short return in front of it") {
+  ScanFilter f;
+  for (int k = 0; k < 8; ++k) {
+    auto s = scan_of(14000);
+    s->range_mm[static_cast<std::size_t>(380 + 3 * k)] = 1;  // a lost return now and then: the ground beside it
+    f.apply(*s);
+  }
+  auto s = scan_of(14000);
+  s->range_mm[400] = 12500;  // 1.5 m short of the ground: within the widest window of the ground's range
+  f.apply(*s);
+  CHECK(f.removal(400) == Removal::kSpurious);
+}
+
 TEST_CASE("prefilter: with history_scans 0 nothing is confirmed, disabled, the scan is the input") {
   ScanFilterConfig c;
   c.history_scans = 0;
+  c.moving_history_scans = 0;
   ScanFilter f(c);
   for (int k = 0; k < 3; ++k) {
     auto s = scan_of(14000);
@@ -291,7 +329,7 @@ TEST_CASE("prefilter: on the realistic flights, what stays of the injected retur
     CHECK(c.object > 1000);
     CHECK(c.mixed_left <= 0.20 * c.mixed);
     CHECK(c.spurious_left <= 0.05 * c.spurious);
-    CHECK(c.object_removed <= 0.04 * c.object);
+    CHECK(c.object_removed <= 0.02 * c.object);
     CHECK(c.ground_removed <= 0.005 * c.ground);
   }
 }

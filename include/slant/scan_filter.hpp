@@ -12,7 +12,11 @@
 //    nearer than both neighbours (or with no return beside it). Removed unless a
 //    recent scan had a return within a few steps and a few centimetres of it:
 //    a 0.1 m pillar at 25 m or a wire covers one step or less, but returns
-//    again and again where it is; dust does not.
+//    again and again where it is; dust does not. A thin wire fills too little
+//    of the beam to return in every scan; between its sightings the aircraft
+//    flies on, so beyond the dust's few metres a return that stood out of its
+//    neighbours in the scans before also confirms, in a window that widens
+//    with the scans between as far as the motion moves a fixed object.
 //
 // A removed value is replaced by the code RangeCode::kOther (5), so that what
 // follows sees no return there (and does not count it as a "no object").
@@ -44,11 +48,23 @@ struct ScanFilterConfig {
   double confirm_range_rel = 0.05;
   // ... in one of this many scans before (1 .. ScanFilter::kMaxHistory).
   int history_scans = 4;
+  // Beyond moving_min_range_m, also a return that stood out of its neighbours
+  // (nearer than one of them by the jump, or isolated) in one of the last
+  // moving_history_scans scans (up to kMaxHistory), the window wider for each
+  // scan between: by confirm_drift_steps either side (a turn, the object's
+  // sweep across the view) and by confirm_closing_rel of the range nearer now
+  // (an object the aircraft flies toward: 0.04 is 0.4 m a scan at 10 m; a
+  // wire, seen in one scan of four or five, moves 0.5-1 m and some steps
+  // between sightings at 5 m/s).
+  double moving_min_range_m = 3.0;
+  int moving_history_scans = 8;
+  int confirm_drift_steps = 4;
+  double confirm_closing_rel = 0.04;
 };
 
 class ScanFilter {
  public:
-  static constexpr int kMaxHistory = 4;
+  static constexpr int kMaxHistory = 8;
   // The value that replaces a removed return.
   static constexpr std::uint32_t kRemovedCode = static_cast<std::uint32_t>(RangeCode::kOther);
 
@@ -86,8 +102,11 @@ class ScanFilter {
   Scan out_;
   std::array<std::uint32_t, kMaxSteps + 6> padded_{};
   std::array<Removal, kMaxSteps> removal_{};
-  // Raw ranges of the last scans by step, mixed pixels as 0 (0: no value).
+  // Raw ranges of the last scans by step, mixed pixels as 0 (0: no value),
+  // the newest at history_next_ - 1; and which of them stood out.
   std::array<std::array<std::uint32_t, kMaxSteps>, kMaxHistory> history_{};
+  std::array<std::array<bool, kMaxSteps>, kMaxHistory> stood_out_{};
+  std::array<bool, kMaxSteps> stands_out_{};  // this scan's
   int history_next_ = 0;
   int history_filled_ = 0;
   Stats stats_;
