@@ -143,25 +143,32 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
     if (step < 0 || step >= kMaxSteps) continue;
     const std::uint32_t mm = scan.range_mm[static_cast<std::size_t>(i)];
     const double range_m = mm * 1e-3;
+    const Eigen::Vector3d& d_body = rays_.direction_body(step);
+    const double k = deskew ? static_cast<double>(step - scan.first_step) : 0.0;
+    const bool deflected = rays_.deflected(step);
+    if (mm < kMinValidRangeMm && !deflected) {
+      // No return (more than half the rays of a scan): only whether it looked
+      // down counts, which needs the last row of the ray's rotation alone.
+      if (mm == static_cast<std::uint32_t>(RangeCode::kNoObject)) {
+        Eigen::RowVector3d down_row = sweep.r0.row(2);
+        if (deskew) down_row += k * sweep.dr.row(2);
+        if (down_row.dot(d_body) > min_down) height_.count_no_return();
+      }
+      continue;
+    }
     Eigen::Matrix3d rot = sweep.r0;
     Eigen::Vector3d pos = sweep.p0;
     if (deskew) {
-      const double k = static_cast<double>(step - scan.first_step);
       rot += k * sweep.dr;
       pos += k * sweep.dp;
     }
-    const Eigen::Vector3d& d_body = rays_.direction_body(step);
-    if (rays_.deflected(step)) {  // by the mirror, to right below: a height of its own
+    if (deflected) {  // by the mirror, to right below: a height of its own
       if (mm >= kMinValidRangeMm && range_m <= config_.max_range_m && mirror_rays_ < kMaxMirrorRays &&
           rot.row(2).dot(d_body) > min_down)
         mirror_d_[static_cast<std::size_t>(mirror_rays_++)] = (pos + rot * rays_.point_body(step, range_m)).z();
       continue;
     }
     const double down = rot.row(2).dot(d_body);  // z_ned of the ray direction
-    if (mm < kMinValidRangeMm) {
-      if (down > min_down && mm == static_cast<std::uint32_t>(RangeCode::kNoObject)) height_.count_no_return();
-      continue;
-    }
     if (range_m > config_.max_range_m || config_.self_hit.masks(step, range_m)) continue;
     const Eigen::Vector3d p = pos + rot * rays_.point_body(step, range_m);
     ClassifiedPoint& cp = r.points[static_cast<std::size_t>(r.n_points++)];
