@@ -40,6 +40,7 @@ ReportedGate from_tracked(const TrackedGate& t) {
   g.right_ned = t.right_ned;
   g.center_ned = t.center_ned;
   g.normal_ne = t.normal_ne;
+  g.waypoint_ned = t.waypoint_ned;
   g.width_m = t.width_m;
   g.hits = t.confidence;
   g.candidates = t.candidates;
@@ -61,6 +62,7 @@ ReportedGate reported_gate(const ScanResult& r, GateMethod method) {
     g.right_ned = r.gate.best.right_ned;
     g.center_ned = r.gate.center_ned;
     g.normal_ne = r.gate.passage_ne;
+    g.waypoint_ned = Eigen::Vector3d(r.gate.center_ned.x(), r.gate.center_ned.y(), r.pose.p_ned.z());
     g.width_m = r.gate.width_m;
     g.hits = r.gate.best.hits;
     g.candidates = r.gate.candidates;

@@ -333,6 +333,21 @@ class Gate(unittest.TestCase):
         self.assertAlmostEqual(det.distance_m, 13.5)
         self.assertFalse(metrics.first_right_gate([1], [0.1], [False], [3.0]).found)
 
+    def test_waypoint_down_error_of_the_last_right_gate(self):
+        # The flight passes the gate centre (0, 0) at the third scan, 3.2 m above
+        # ground lying at d = 0.5: the waypoint belongs at 0.5 - 3.0 = -2.5.
+        right = [True, True, False, True]
+        waypoint_d = [-9.0, -2.6, math.nan, -2.3]
+        truth_n, truth_e = [-10.0, -5.0, 0.2, 5.0], [0.0, 0.0, 0.0, 0.0]
+        truth_d, hag = [-2.7, -2.7, -2.7, -2.7], [3.0, 3.1, 3.2, 3.3]
+        err = metrics.reported_waypoint_down_error_m(right, waypoint_d, truth_n, truth_e, truth_d, hag, GATE)
+        self.assertAlmostEqual(err, 0.2)
+        # No right gate, or a flight that never comes within 1 m of the centre: not measured.
+        self.assertTrue(math.isnan(metrics.reported_waypoint_down_error_m(
+            [False] * 4, waypoint_d, truth_n, truth_e, truth_d, hag, GATE)))
+        self.assertTrue(math.isnan(metrics.reported_waypoint_down_error_m(
+            right, waypoint_d, truth_n, [2.0] * 4, truth_d, hag, GATE)))
+
     def test_candidate_stats_counts_distinct_gates_and_increases(self):
         cand = [0, 2, 3, 1, 4]
         found = [0, 1, 1, 1, 1]

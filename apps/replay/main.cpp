@@ -177,7 +177,7 @@ void write_stream_scan(std::FILE* f, const ScanResult& r, const slant::Scan& sca
   std::fprintf(f, ", \"center_ned\": ");
   write_vec(f, g.center_ned);
   std::fprintf(f, ", \"waypoint_ned\": ");
-  write_vec(f, method == slant::GateMethod::kTracker ? tg.waypoint_ned : g.center_ned);
+  write_vec(f, g.waypoint_ned);
   std::fprintf(f, ", \"normal_ne\": [%.4f, %.4f], \"width_m\": %.4f, \"hits\": %d, \"candidates\": %d}",
                g.normal_ne.x(), g.normal_ne.y(), g.width_m, g.hits, g.candidates);
   const auto& pc = chain.parser().counters();
@@ -198,7 +198,10 @@ int main(int argc, char** argv) {
   bool realtime = false;
   app.add_option("log", log_path, "recording (.slog)")->required();
   app.add_option("--config", config_path, "configuration file (TOML); the recording's [mount] is used unless it sets one");
-  app.add_option("--csv", csv_path, "one row per processed scan");
+  app.add_option("--csv", csv_path,
+                 "one row per processed scan (cli.md's columns, then the height's status, source and sigma, the "
+                 "gate's pillars, tracker state and fly-through waypoint gate_waypoint_n/e/d, the navigation's "
+                 "position)");
   app.add_option("--final", final_path, "state at the end (JSON)");
   app.add_option("--ply", ply_path, "classified point cloud (PLY)");
   app.add_option("--candidates", candidates_path,
@@ -233,7 +236,8 @@ int main(int argc, char** argv) {
     }
     std::fprintf(csv, "t_s,scan,height_m,height_valid,ground_points,obstacle_points,boxes,gate_found,gate_n,gate_e,"
                       "gate_width_m,gate_hits,height_status,gate_candidates,gate_left_n,gate_left_e,gate_right_n,"
-                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d,height_source,height_sigma_m,tracker_state,gate_method\n");
+                      "gate_right_e,scan_median_m,nav_n,nav_e,nav_d,height_source,height_sigma_m,tracker_state,gate_method,"
+                      "gate_waypoint_n,gate_waypoint_e,gate_waypoint_d\n");
   }
   std::FILE* candidates = nullptr;
   if (!candidates_path.empty()) {
@@ -292,8 +296,13 @@ int main(int argc, char** argv) {
           } else {
             std::fprintf(csv, ",,,");
           }
-          std::fprintf(csv, ",%s,%.4f,%s,%s\n", slant::to_string(r.height.source), r.height.sigma_m,
+          std::fprintf(csv, ",%s,%.4f,%s,%s", slant::to_string(r.height.source), r.height.sigma_m,
                        slant::to_string(r.tracked.state), slant::to_string(config.pipeline.gate_method));
+          if (g.found) {
+            std::fprintf(csv, ",%.4f,%.4f,%.4f\n", g.waypoint_ned.x(), g.waypoint_ned.y(), g.waypoint_ned.z());
+          } else {
+            std::fprintf(csv, ",,,\n");
+          }
         }
         if (candidates) {
           for (int k = 0; k < r.gate.n_listed; ++k) {

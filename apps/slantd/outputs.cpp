@@ -236,8 +236,7 @@ void GateOutput::update_paper(const ScanResult& r) {
   normal_ne_ = gate.passage_ne;
   width_m_ = gate.width_m;
   hits_ = gate.best.hits;
-  // Fly through the middle of the opening at the present altitude.
-  waypoint_ned_ = Eigen::Vector3d(gate.center_ned.x(), gate.center_ned.y(), r.pose.p_ned.z());
+  waypoint_ned_ = slant::reported_gate(r, slant::GateMethod::kPaper).waypoint_ned;
   approach_yaw_rad_ = std::atan2(gate.passage_ne.y(), gate.passage_ne.x());
   feet_from_boxes_ = true;
   t_ns_ = r.t_ns;

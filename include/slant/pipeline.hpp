@@ -114,6 +114,9 @@ struct ReportedGate {
   Eigen::Vector3d left_ned = Eigen::Vector3d::Zero(), right_ned = Eigen::Vector3d::Zero();
   Eigen::Vector3d center_ned = Eigen::Vector3d::Zero();
   Eigen::Vector2d normal_ne = Eigen::Vector2d::UnitX();
+  // Where to fly through: the tracker's, passage_height_m above the ground
+  // under the pillars; the paper's method, the middle at the present altitude.
+  Eigen::Vector3d waypoint_ned = Eigen::Vector3d::Zero();
   double width_m = 0.0;
   int hits = 0;
   int candidates = 0;

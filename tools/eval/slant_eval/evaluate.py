@@ -59,6 +59,8 @@ class GateScore:
     reported_by_tracker: bool = False
     # Pillars of the last right gate reported vs the true pillars (NaN: no right gate or no columns).
     pillar_error_m: float = float("nan")
+    # Its fly-through waypoint's down error (NaN: no right gate, no waypoint column or no pass by the centre).
+    waypoint_error_m: float = float("nan")
 
 
 @dataclass
@@ -102,7 +104,12 @@ def score_gate(sc: Scenario, replay: dict) -> GateScore | None:
     if all(c in replay for c in ("gate_left_n", "gate_left_e", "gate_right_n", "gate_right_e")):
         pillar_error = metrics.reported_pillar_error_m(right, *(replay[c][ri] for c in (
             "gate_left_n", "gate_left_e", "gate_right_n", "gate_right_e")), sc.gate)
-    return GateScore(detection, cands, confirmed, by_tracker, pillar_error)
+    waypoint_error = float("nan")
+    if "gate_waypoint_d" in replay:
+        waypoint_error = metrics.reported_waypoint_down_error_m(
+            right, replay["gate_waypoint_d"][ri], sc.truth["n"], sc.truth["e"], sc.truth["d"], sc.truth["hag_m"],
+            sc.gate)
+    return GateScore(detection, cands, confirmed, by_tracker, pillar_error, waypoint_error)
 
 
 def score_run(sc: Scenario, csv: Path, final: Path | None) -> RunScore:

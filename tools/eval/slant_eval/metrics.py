@@ -296,6 +296,25 @@ def first_right_gate(scan, t_s, right, distance_to_gate_m) -> Detection:
     return Detection(True, int(scan[i]), float(t_s[i]), float(distance_to_gate_m[i]))
 
 
+PASSAGE_HEIGHT_M = 3.0  # the gate tracker's default passage_height_m: the waypoint's height above the ground
+
+
+def reported_waypoint_down_error_m(right, waypoint_d, truth_n, truth_e, truth_d, truth_hag, truth: GateTruth) -> float:
+    """Down error of the fly-through waypoint of the last right gate reported,
+    against PASSAGE_HEIGHT_M above the true ground at the gate centre (the
+    ground under the aircraft where the flight comes nearest the centre, within
+    1 m); NaN without a right gate, a waypoint or such a pass."""
+    idx = np.flatnonzero(np.asarray(right, bool) & np.isfinite(np.asarray(waypoint_d, float)))
+    if len(idx) == 0:
+        return float("nan")
+    off = np.hypot(np.asarray(truth_n) - truth.centre_ne[0], np.asarray(truth_e) - truth.centre_ne[1])
+    k = int(np.argmin(off))
+    if off[k] > 1.0:
+        return float("nan")
+    ground_d = float(truth_d[k] + truth_hag[k])
+    return abs(float(waypoint_d[int(idx[-1])]) - (ground_d - PASSAGE_HEIGHT_M))
+
+
 def reported_pillar_error_m(right, left_n, left_e, right_n, right_e, truth: GateTruth) -> float:
     """Horizontal error of the pillars of the last right gate reported (each matched
     to the nearer true pillar), the worse of the two; NaN if none was right."""

@@ -614,7 +614,10 @@ def markdown(ctx, rows) -> str:
     L += ["## Gate", "",
           "Per scenario and mode at the mode's own settings: where the reported gate comes from (tracker: "
           "every reported gate has a tracker state; scorer: the paper's most confident pair); the first scan that reports the right gate and the distance to the gate then (negative: "
-          "only after passing it); the same while the tracker says confirmed (tracker only); scans reporting a wrong gate, in "
+          "only after passing it); the same while the tracker says confirmed (tracker only); the pillars and the "
+          "fly-through waypoint of the last right gate reported (`gate_waypoint_d` against "
+          f"{metrics.PASSAGE_HEIGHT_M:g} m above the true ground where the flight passes nearest the gate centre; the "
+          "paper's method flies through at the present altitude); scans reporting a wrong gate, in "
           "all and before the aircraft passes the gate; distinct gates reported over the flight; the gate at "
           "the end (`--final`; a tracker reports none once the gate is passed).", ""]
     body = []
@@ -630,11 +633,12 @@ def markdown(ctx, rows) -> str:
                      else f"{conf.distance_m:.1f} m" if conf.found else "never")
         body.append([n, m, "tracker" if s.gate.reported_by_tracker else "scorer",
                      f"{d.t_s:.2f} s" if d.found else "never", fmt(d.distance_m, 1), conf_text,
-                     fmt(s.gate.pillar_error_m, 3),
+                     fmt(s.gate.pillar_error_m, 3), fmt(s.gate.waypoint_error_m, 2),
                      c.wrong_scans, c.wrong_scans_before_passing, c.distinct_chosen,
                      c.wrong_chosen_before_right, c.peak_per_scan, final])
     L += _table(["scenario", "mode", "gate from", "first right gate", "distance ahead [m]",
                  "right and tracker confirmed, ahead", "pillar error of the last right gate [m]",
+                 "its waypoint's down error [m]",
                  "wrong-gate scans",
                  "… before passing", "distinct gates reported", "wrong ones before the right one",
                  "most candidates in one scan", "gate at the end"], body)
