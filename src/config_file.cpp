@@ -325,6 +325,7 @@ void apply_config(std::string_view text, const std::string& name, Config& c) {
   if (const toml::table* t = sub_table(root, "pipeline", name)) {
     Section s(*t, "pipeline.", name);
     s.boolean("deskew", p.deskew);
+    s.boolean("sweep_motion", p.sweep_motion);
     s.number("max_range_m", p.max_range_m, 0.1, 1000.0);
     // Beyond 100 ms the lookup would leave the navigation's own gap bound.
     s.number("nav_time_offset_ms", p.nav_time_offset_ms, -100.0, 100.0);
@@ -515,6 +516,7 @@ std::string to_toml(const Config& c) {
     << "passed_hold_s = " << p.gate_tracker.passed_hold_s << "\n"
     << "\n[pipeline]\n"
     << "deskew = " << (p.deskew ? "true" : "false") << "\n"
+    << "sweep_motion = " << (p.sweep_motion ? "true" : "false") << "\n"
     << "max_range_m = " << p.max_range_m << "\n"
     << "nav_time_offset_ms = " << p.nav_time_offset_ms << "\n"
     << "\n[prefilter]\n"

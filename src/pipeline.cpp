@@ -112,7 +112,13 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
   sweep.dr.setZero();
   sweep.p0 = r.pose.p_ned;
   sweep.dp.setZero();
-  bool deskew = false;
+  bool deskew = false;  // a pose per step: sweep.dr and sweep.dp apply
+  if (config_.sweep_motion && !config_.deskew && scan.count > 1) {
+    const double period_s = static_cast<double>(scan.step_period_ns) * 1e-9;
+    sweep.p0 = r.pose.p_ned + r.pose.v_ned * (static_cast<double>(scan.first_step - mid_step) * period_s);
+    sweep.dp = r.pose.v_ned * period_s;
+    deskew = true;
+  }
   if (config_.deskew) {
     Pose first, last;
     if (nav.pose_at(scan.time_of_step_ns(scan.first_step), first, nav_offset_ns_) == PoseStatus::kOk &&
@@ -126,6 +132,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
       deskew = true;
     }
   }
+  const bool turning = deskew && config_.deskew;  // the attitude too, not only the position
 
   // Tilt of the body z axis from the vertical.
   const double tilt_rad = std::acos(std::clamp(r_mid(2, 2), -1.0, 1.0));
@@ -153,7 +160,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
       // down counts, which needs the last row of the ray's rotation alone.
       if (mm == static_cast<std::uint32_t>(RangeCode::kNoObject)) {
         Eigen::RowVector3d down_row = sweep.r0.row(2);
-        if (deskew) down_row += k * sweep.dr.row(2);
+        if (turning) down_row += k * sweep.dr.row(2);
         if (down_row.dot(d_body) > min_down) height_.count_no_return();
       }
       continue;
@@ -161,7 +168,7 @@ const ScanResult& Pipeline::process(const Scan& raw_scan, const NavBuffer& nav) 
     Eigen::Matrix3d rot = sweep.r0;
     Eigen::Vector3d pos = sweep.p0;
     if (deskew) {
-      rot += k * sweep.dr;
+      if (turning) rot += k * sweep.dr;
       pos += k * sweep.dp;
     }
     if (deflected) {  // by the mirror, to right below: a height of its own

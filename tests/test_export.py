@@ -185,7 +185,11 @@ class Export(unittest.TestCase):
 
     def test_frames_carry_the_laser_scan_onto_the_points(self):
         """world -> ned -> body -> laser: each LaserScan ray, carried through the
-        transforms, lands on the classified point of its step."""
+        transforms, lands on the classified point of its step, to within how far
+        the aircraft flew between the step and the sweep's middle (the pipeline
+        moves each ray's position on with the velocity, the frames are the
+        middle's)."""
+        speed_mps, step_s, middle = 5.0, 25e-3 / 1440, 540  # scenarios/imav2010.toml, the UTM-30LX's sweep
         tf = {}
         for t, m in self.messages["/tf"]:
             tf.setdefault(t, {})[m.child_frame_id] = m
@@ -205,7 +209,8 @@ class Export(unittest.TestCase):
                 lt, bt = laser.translation, body.translation
                 p_body = [c + o for c, o in zip(rotate(wxyz(laser.rotation), p_laser), (lt.x, lt.y, lt.z))]
                 p_ned = [c + o for c, o in zip(rotate(wxyz(body.rotation), p_body), (bt.x, bt.y, bt.z))]
-                self.assertLess(math.dist(p_ned, (x, y, z)), 0.01, (step, p_ned, (x, y, z)))
+                moved = speed_mps * abs(step - middle) * step_s
+                self.assertLess(math.dist(p_ned, (x, y, z)), 0.01 + moved, (step, p_ned, (x, y, z)))
                 checked += 1
         self.assertGreater(checked, 100)
         self.assertTrue(math.isnan(self.messages["/slant/scan"][0][1].ranges[0]))  # no return

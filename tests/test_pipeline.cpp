@@ -116,12 +116,17 @@ TEST_CASE("flying at the IMAV gate: height, split, pillars and gate") {
   });
 }
 
-TEST_CASE("deskew places the rays of a moving sweep where they were measured") {
+TEST_CASE("the sweep's motion and deskew place the rays of a moving sweep where they were measured") {
   // With motion inside the sweep, a per-scan pose smears the scan line: a
-  // pillar's hits straddle its true place. The per-step pose puts them back.
-  for (bool deskew : {false, true}) {
+  // pillar's hits straddle its true place. The position carried on with the
+  // velocity (sweep_motion, the default) or a per-step pose (deskew) puts
+  // them back.
+  enum Mode { kOnePose, kSweepMotion, kDeskew };
+  for (Mode mode : {kOnePose, kSweepMotion, kDeskew}) {
+    const bool deskew = mode != kOnePose;
     Flight f;
-    f.config.deskew = deskew;
+    f.config.deskew = mode == kDeskew;
+    f.config.sweep_motion = mode == kSweepMotion;
     f.speed_mps = 10.0;
     f.world.prisms.push_back(test::pillar(0.0, 3.0, 0.1, 6.0));
     double worst = 0.0;
@@ -151,7 +156,7 @@ TEST_CASE("deskew places the rays of a moving sweep where they were measured") {
         if (p.cls == PointClass::kObstacle && p.p_ned.z() < -0.5) worst = std::max(worst, std::abs(p.p_ned.x()));
       }
     }
-    INFO("deskew " << deskew);
+    INFO("mode " << mode);
     if (deskew) {
       CHECK(worst < 0.06);  // within the pillar's half width + mm rounding
     } else {

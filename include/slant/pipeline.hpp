@@ -46,6 +46,12 @@ struct PipelineConfig {
   // Beyond the paper. The defaults are what the evaluation (docs/evaluation)
   // shows better; the paper's method stays selectable.
   bool deskew = false;  // pose per step within the sweep instead of one per scan
+  // With deskew off: each ray's position moves on from the sweep's middle
+  // with the navigation's velocity (9 cm over the 18.8 ms sweep at 5 m/s),
+  // its attitude stays the middle's. Every ray keeps the middle's position
+  // and attitude errors, so heights relative to the aircraft stay free of
+  // them. Off: one pose per scan, as the paper has it.
+  bool sweep_motion = true;
   // The navigation's attitude is this much older than its time stamp says (the
   // attitude stamped t describes the vehicle at t - offset): a ray at time t
   // takes the attitude stamped t + offset. slant-calibrate estimates it.
